@@ -1,0 +1,137 @@
+"""The ``testbed`` command line.
+
+``testbed list`` shows the scenarios; ``testbed show NAME`` their resolved configuration;
+``testbed run NAME_OR_FILE [--seed N] [--set key.path=value ...] [--out DIR]`` runs one;
+``testbed demo`` runs the default scenario.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Sequence
+
+import yaml
+
+from algorithms.errors import TestbedError
+
+__all__ = ["DEMO_SCENARIO", "main"]
+
+#: The scenario ``testbed demo`` runs.
+DEMO_SCENARIO = "rgbd-orbit"
+
+
+def _progress_bar() -> tuple[object, object]:
+    from tqdm import tqdm
+
+    bar: dict[str, tqdm] = {}
+
+    def progress(done: int, total: int, message: str) -> None:
+        b = bar.get(message)
+        if b is None:
+            for old in bar.values():
+                old.close()
+            bar.clear()
+            b = bar[message] = tqdm(total=total, desc=message, unit="step", file=sys.stderr,
+                                    leave=False, dynamic_ncols=True)
+        b.n = done
+        b.refresh()
+
+    def close() -> None:
+        for b in bar.values():
+            b.close()
+
+    return progress, close
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from scenarios.registry import library
+
+    lib = library()
+    width = max((len(n) for n in lib), default=4)
+    for name, spec in lib.items():
+        desc = " ".join(spec.description.split())
+        print(f"{name:<{width}}  [{', '.join(spec.tags)}]  {desc[:90]}")
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from scenarios.config import to_dict
+    from scenarios.registry import resolve
+    from scenarios.runner import resolve_config
+
+    spec = resolve(args.scenario)
+    config, seed = resolve_config(spec, args.set or [])
+    print(yaml.safe_dump({"scenario": spec.name, "id": spec.id, "seed": seed,
+                          "config": to_dict(config)}, sort_keys=False), end="")
+    return 0
+
+
+def _run(name: str, seed: int | None, overrides: Sequence[str], out: str | None) -> int:
+    from scenarios.registry import resolve
+    from scenarios.runner import run_scenario
+
+    spec = resolve(name)
+    progress, close = _progress_bar()
+    try:
+        folder, outcome = run_scenario(spec, seed=seed, overrides=overrides, out_dir=out,
+                                       progress=progress)
+    finally:
+        close()
+    status = {None: "done", True: "checks passed", False: "CHECKS FAILED"}[outcome.passed]
+    print(f"{spec.name}: {status}; report: {folder / 'report.md'}")
+    return 0 if outcome.passed is not False else 1
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    return _run(args.scenario, args.seed, args.set or [], args.out)
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    return _run(DEMO_SCENARIO, args.seed, [], args.out)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (exposed for tests and documentation)."""
+    p = argparse.ArgumentParser(prog="testbed", description="Simulation-first testbed for "
+                                "vision-based monitoring.")
+    p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    sub = p.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("list", help="list the scenarios")
+    s.set_defaults(func=_cmd_list)
+    s = sub.add_parser("show", help="print a scenario's resolved configuration")
+    s.add_argument("scenario", help="scenario name or YAML file")
+    s.add_argument("--set", action="append", metavar="KEY.PATH=VALUE")
+    s.set_defaults(func=_cmd_show)
+    s = sub.add_parser("run", help="run a scenario into a folder")
+    s.add_argument("scenario", help="scenario name or YAML file")
+    s.add_argument("--seed", type=int, help="seed (default: the scenario's)")
+    s.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                   help="override a configuration value (repeatable)")
+    s.add_argument("--out", help="run folder (default runs/NAME/seed-N)")
+    s.set_defaults(func=_cmd_run)
+    s = sub.add_parser("demo", help=f"run the default scenario ({DEMO_SCENARIO})")
+    s.add_argument("--seed", type=int)
+    s.add_argument("--out")
+    s.set_defaults(func=_cmd_demo)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``testbed`` console script."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args))
+    except TestbedError as exc:
+        print(f"testbed: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("testbed: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""Invariants for every registered scenario (run at small sizes)."""
+
+import json
+
+import pytest
+import yaml
+
+from scenarios.cli import main
+from scenarios.config import ConfigError
+from scenarios.registry import get_runner, library, load_spec, resolve
+from scenarios.runner import resolve_config, run_scenario
+
+#: per-runner overrides that make a run small enough for the default test suite
+SMALL = {
+    "rgbd_orbit": ["camera.width=160", "camera.height=120", "orbit.frames=5"],
+}
+
+SCENARIOS = sorted(library())
+
+
+def test_library_is_not_empty_and_every_runner_has_small_settings():
+    assert "rgbd-orbit" in SCENARIOS
+    for name in SCENARIOS:
+        spec = resolve(name)
+        assert spec.runner in SMALL, f"add small overrides for runner {spec.runner}"
+        get_runner(spec.runner)
+        config, seed = resolve_config(spec)
+        assert isinstance(seed, int)
+
+
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_same_seed_same_metrics_different_seed_differs(name, tmp_path):
+    spec = resolve(name)
+    small = SMALL[spec.runner]
+    a, out_a = run_scenario(spec, seed=3, overrides=small, out_dir=tmp_path / "a")
+    b, _ = run_scenario(spec, seed=3, overrides=small, out_dir=tmp_path / "b")
+    c, _ = run_scenario(spec, seed=4, overrides=small, out_dir=tmp_path / "c")
+    ma, mb, mc = ((p / "metrics.json").read_bytes() for p in (a, b, c))
+    assert ma == mb
+    assert ma != mc
+    for f in ("config.yaml", "metrics.json", "report.md", "timing.json", *out_a.plots):
+        assert (a / f).is_file(), f
+    cfg = yaml.safe_load((a / "config.yaml").read_text())
+    assert cfg["seed"] == 3 and cfg["scenario"] == name and "config" in cfg
+    assert not list(tmp_path.glob(".*part"))  # no temporary folders left behind
+    assert out_a.passed is not False, json.loads(ma)
+
+
+def test_rgbd_orbit_metrics_reproduce_the_recording(tmp_path):
+    folder, outcome = run_scenario(resolve("rgbd-orbit"), seed=1, overrides=SMALL["rgbd_orbit"],
+                                   out_dir=tmp_path / "r")
+    m = json.loads((folder / "metrics.json").read_text())
+    assert m["passed"] is True
+    assert m["frames"]["read"] == m["frames"]["written"] == 5
+    assert m["poses"]["translation_error_max_m"] < 1e-6
+    assert m["depth"]["abs_error_max_m"] <= 0.5 / 5000 + 1e-6
+    assert m["depth"]["validity_mismatch_pixels"] == 0 and m["rgb"]["max_abs_difference"] == 0
+    assert m["consistency"]["reprojection_error_median_m"] < 5e-4
+    assert abs(sum(m["labels"]["pixel_fraction"].values()) - 1) < 1e-9
+    assert (folder / "recording" / "groundtruth.txt").is_file()
+    assert m["scene"]["warnings"] == {}
+
+
+def test_bad_scenario_files_give_key_paths(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("name: x\nrunner: rgbd_orbit\nconfig: {camera: {widht: 3}}\n")
+    with pytest.raises(ConfigError, match=r"config.camera.widht: unknown key"):
+        resolve_config(load_spec(p))
+    p.write_text("name: x\nrunner: nope\n")
+    with pytest.raises(ConfigError, match="unknown runner 'nope'"):
+        load_spec(p)
+    p.write_text("name: x\nrunnr: rgbd_orbit\n")
+    with pytest.raises(ConfigError, match="runnr: unknown key"):
+        load_spec(p)
+    with pytest.raises(ConfigError, match="no scenario named 'nope'"):
+        resolve("nope")
+
+
+def test_cli_list_show_run(tmp_path, capsys):
+    assert main(["list"]) == 0
+    assert "rgbd-orbit" in capsys.readouterr().out
+    assert main(["show", "rgbd-orbit", "--set", "camera.width=100"]) == 0
+    assert "width: 100" in capsys.readouterr().out
+    out = tmp_path / "run"
+    assert main(["run", "rgbd-orbit", "--seed", "2", "--out", str(out),
+                 *[x for o in SMALL["rgbd_orbit"] for x in ("--set", o)]]) == 0
+    assert (out / "metrics.json").is_file()
+    assert main(["run", "rgbd-orbit", "--set", "camera.width=abc"]) == 2
+    assert "config.camera.width: expected an integer" in capsys.readouterr().err
