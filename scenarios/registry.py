@@ -33,6 +33,7 @@ LIBRARY_DIR = Path(__file__).parent / "library"
 #: runner name -> module defining ``CONFIG`` (a dataclass type) and ``run(config, ctx)``
 RUNNERS: dict[str, str] = {
     "rgbd_orbit": "scenarios.rgbd_orbit",
+    "pursuit": "scenarios.pursuit",
 }
 
 

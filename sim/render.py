@@ -167,10 +167,14 @@ class Renderer:
             pass
 
     # -- rendering ----------------------------------------------------------------------------
-    def _update(self, camera: str, segment: bool) -> None:
+    def _update(self, camera: str, segment: bool,
+                geomgroups: tuple[int, ...] | None = None) -> None:
         m, data = self.scene.model, self.scene.data
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = self.scene.camera_id(camera)
+        groups = (0, 1, 2) if geomgroups is None else geomgroups
+        for g in range(len(self._opt.geomgroup)):
+            self._opt.geomgroup[g] = 1 if g in groups else 0
         mujoco.mjv_updateScene(m, data, self._opt, None, self._cam,
                                mujoco.mjtCatBit.mjCAT_ALL.value, self._scn)
         flags = self._scn.flags
@@ -188,11 +192,28 @@ class Renderer:
         mujoco.mjr_readPixels(self._rgb, None, self._rect, self._mjr)
         return np.flipud(self._rgb).copy()
 
-    def render_depth_labels(self, camera: str) -> tuple[NDArray[np.float32], NDArray[np.int32],
-                                                        NDArray[np.int32]]:
-        """Depth (metres, 0 = nothing), label ids and geom ids of a named camera."""
+    def render_rgb_depth(self, camera: str) -> tuple[NDArray[np.uint8], NDArray[np.float32]]:
+        """Colour and depth (metres, 0 = nothing) from one normal pass."""
         self._ctx.make_current()
-        self._update(camera, segment=True)
+        self._update(camera, segment=False)
+        mujoco.mjr_render(self._rect, self._scn, self._mjr)
+        mujoco.mjr_readPixels(self._rgb, self._depth, self._rect, self._mjr)
+        return np.flipud(self._rgb).copy(), self._metric_depth(np.flipud(self._depth))
+
+    def _metric_depth(self, raw: NDArray[np.float32]) -> NDArray[np.float32]:
+        depth = (self._d / (raw.astype(np.float64) + self._c)).astype(np.float32)
+        depth[(raw <= 0) | (depth >= np.float32(self.far_m * (1 - 1e-6)))] = 0.0
+        return depth
+
+    def render_depth_labels(self, camera: str, geomgroups: tuple[int, ...] | None = None
+                            ) -> tuple[NDArray[np.float32], NDArray[np.int32], NDArray[np.int32]]:
+        """Depth (metres, 0 = nothing), label ids and geom ids of a named camera.
+
+        ``geomgroups`` restricts the pass to geoms of those groups (default 0, 1, 2: all visible
+        geoms), e.g. to render a target alone and measure how much of it is occluded.
+        """
+        self._ctx.make_current()
+        self._update(camera, segment=True, geomgroups=geomgroups)
         mujoco.mjr_render(self._rect, self._scn, self._mjr)
         mujoco.mjr_readPixels(self._rgb, self._depth, self._rect, self._mjr)
         raw = np.flipud(self._depth)
@@ -208,9 +229,8 @@ class Renderer:
         geom_ids = lut_geom[np.clip(segid, 0, n + 1)]
         label_lut = np.r_[self.scene.geom_label, np.int32(0)]  # index -1 -> label 0
         labels = label_lut[geom_ids].astype(np.int32)
-        depth = (self._d / (raw.astype(np.float64) + self._c)).astype(np.float32)
-        missing = (raw <= 0) | (depth >= np.float32(self.far_m * (1 - 1e-6))) | (geom_ids < 0)
-        depth[missing] = 0.0
+        depth = self._metric_depth(raw)
+        depth[geom_ids < 0] = 0.0
         return depth, labels, geom_ids
 
     def render(self, camera: str) -> RenderedFrame:

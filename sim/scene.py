@@ -74,6 +74,9 @@ class SceneBuilder:
         self.spec.option.timestep = float(timestep_s)
         self.spec.visual.global_.offwidth = int(offscreen_size[0])
         self.spec.visual.global_.offheight = int(offscreen_size[1])
+        # no multisampling: label images must carry exact ids, and MSAA costs about half of
+        # the frame time on Mesa's software renderer (cameras add their own blur)
+        self.spec.visual.quality.offsamples = 0
         self.labels: tuple[str, ...] = (BACKGROUND_LABEL, *labels)
         self._geom_label: dict[str, str] = {}
 

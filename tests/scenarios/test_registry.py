@@ -13,6 +13,7 @@ from scenarios.runner import resolve_config, run_scenario
 #: per-runner overrides that make a run small enough for the default test suite
 SMALL = {
     "rgbd_orbit": ["camera.width=160", "camera.height=120", "orbit.frames=5"],
+    "pursuit": ["duration_s=0.6", "sample_frames=2"],
 }
 
 SCENARIOS = sorted(library())
@@ -87,3 +88,20 @@ def test_cli_list_show_run(tmp_path, capsys):
     assert (out / "metrics.json").is_file()
     assert main(["run", "rgbd-orbit", "--set", "camera.width=abc"]) == 2
     assert "config.camera.width: expected an integer" in capsys.readouterr().err
+
+
+def test_pursuit_recording_reads_back(tmp_path):
+    folder, outcome = run_scenario(resolve("pursuit-straight"), seed=1,
+                                   overrides=["duration_s=2.0"], out_dir=tmp_path / "p")
+    m = json.loads((folder / "metrics.json").read_text())
+    rec = m["recording"]
+    assert rec["consistent"] and rec["video_frames"] == m["frames"] == 40
+    assert rec["mavlink_samples"] == m["navdata"]["samples"] == 400
+    assert m["target"]["in_view_fraction"] == 1.0 and not m["crashed"]
+    for f in ("video.mp4", "navdata.csv", "flight.tlog", "truth.csv", "camera.txt"):
+        assert (folder / "recording" / f).is_file()
+    box_run, _ = run_scenario(resolve("pursuit-occlusion"), seed=1,
+                              overrides=["mode=box", "duration_s=20", "record=false"],
+                              out_dir=tmp_path / "b")
+    mb = json.loads((box_run / "metrics.json").read_text())
+    assert mb["target"]["occluded_fraction"] > 0.1 and 0 < mb["box_sensor"]["detections"]

@@ -135,3 +135,11 @@ def test_every_element_is_named(scene):
                     (mujoco.mjtObj.mjOBJ_CAMERA, m.ncam), (mujoco.mjtObj.mjOBJ_LIGHT, m.nlight)):
         for i in range(n):
             assert mujoco.mj_id2name(m, kind, i), f"unnamed {kind} {i}"
+
+
+def test_unusable_gl_backend_is_a_clear_error(scene, monkeypatch):
+    from sim.errors import RenderBackendError
+
+    monkeypatch.setenv("MUJOCO_GL", "vulkan")
+    with pytest.raises(RenderBackendError, match="MUJOCO_GL='vulkan' is not a backend"):
+        Renderer(scene, W, H)

@@ -1,0 +1,12 @@
+name: pursuit-leave-fov
+runner: pursuit
+description: >
+  A distracted operator: every 8 s the follower turns 60 deg away from the target for 2.5 s, so
+  the target leaves the field of view and comes back (Experiment IV's leave-view case); the
+  person walks random waypoints.
+tags: [pursuit, paper-table-3.1]
+seed: 1
+config:
+  duration_s: 40.0
+  world: {scene: park, path_kind: random, path_length_m: 60.0, speed_mps: 1.0, area_half_size_m: 7.0}
+  follower: {look_away_every_s: 8.0, look_away_s: 2.5, look_away_rad: 1.05, sloppiness: 0.2}

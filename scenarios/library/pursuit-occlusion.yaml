@@ -1,0 +1,13 @@
+name: pursuit-occlusion
+runner: pursuit
+description: >
+  The person walks past a row of hedges; the follower flies 3 m to the right of the path, so the
+  hedges hide the target for seconds at a time (Experiment IV's occlusion case). Two bystanders
+  dressed like the target walk nearby.
+tags: [pursuit, paper-table-3.1]
+seed: 1
+config:
+  duration_s: 40.0
+  world: {scene: park, path_kind: stop_and_go, path_length_m: 50.0, speed_mps: 1.2,
+          occluders: 6, occluder_offset_m: 1.5, occluder_spacing_m: 7.0, bystanders: 2}
+  follower: {lateral_offset_m: 3.0, distance_m: 3.5}

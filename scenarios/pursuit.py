@@ -1,0 +1,393 @@
+"""``pursuit-*`` scenarios: fly the AR.Drone after a walking person and record the flight.
+
+Source: :mod:`sim.pursuit_world` in rendered mode (front camera) or box-sensor mode (the
+dissertation's own simulation, 3.3). The run writes the flight as a recording (video, navdata
+CSV, MAVLink log, truth CSV), reads it back through :mod:`recordings`, and reports what the
+world did: how long the target was in view, hidden, out of view; the follower's distance; the
+navdata's errors against truth and the drift of dead reckoning (Eq. 3.4).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from algorithms.types import navdata_array
+from recordings.mavlink import DEFAULT_START_UNIX_S, read_mavlink_navdata
+from recordings.navdata_csv import read_navdata_csv
+from recordings.pursuit_truth import read_pursuit_truth
+from recordings.video import VideoReader
+from scenarios.runner import RunContext, RunOutcome, save_figure
+
+__all__ = ["CONFIG", "PursuitConfig", "run"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class WorldConfig:
+    """Scene and target (see :class:`sim.pursuit_world.PursuitWorldParams`)."""
+
+    scene: Literal["park", "room", "corridor"] = "park"
+    path_kind: Literal["straight", "zigzag", "random", "stop_and_go", "loop"] = "straight"
+    path_length_m: float = 40.0
+    speed_mps: float = 1.2
+    zigzag_amplitude_m: float = 2.0
+    area_half_size_m: float = 6.0
+    occluders: int = 0
+    occluder_offset_m: float = 1.6
+    occluder_spacing_m: float = 7.0
+    bystanders: int = 0
+    bystanders_similar: bool = True
+    start_distance_m: float = 4.0
+    shadows: bool = False
+
+
+@dataclass(frozen=True, kw_only=True)
+class NavdataConfig:
+    """Navdata noise (see :class:`sim.sensors.NavdataNoiseParams`)."""
+
+    odometry_noise_level: float = 0.0
+    latency_s: float = 0.04
+    velocity_bias_walk_mps_per_sqrt_s: float = 0.005
+    yaw_drift_rad_per_sqrt_s: float = 0.002
+
+
+@dataclass(frozen=True, kw_only=True)
+class FollowerConfig:
+    """The pursuer (see :class:`sim.pursuers.FollowerParams`)."""
+
+    kind: Literal["scripted", "hover"] = "scripted"
+    distance_m: float = 4.0
+    lateral_offset_m: float = 0.0
+    altitude_m: float = 1.3
+    reaction_delay_s: float = 0.2
+    sloppiness: float = 0.0
+    look_away_every_s: float = 0.0
+    look_away_s: float = 2.5
+    look_away_rad: float = 1.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class PursuitConfig:
+    """Configuration of the ``pursuit`` runner.
+
+    Attributes
+    ----------
+    mode : {"rendered", "box"}
+        Rendered front camera, or the box sensor without rendering (3.3).
+    camera : {"sim", "ardrone2"}
+        The dissertation's simulation camera (640x480, f 550, 20 fps) or the AR.Drone 2 front
+        camera (640x360, distorted, 18.2 fps).
+    vehicle : {"indoor", "outdoor"}
+        The SDK's indoor or outdoor limits.
+    duration_s : float
+    record : bool
+        Write the flight as a recording and read it back.
+    box_noise_lambda : float
+        Box-sensor noise, the lambda of Eq. 3.20.
+    sample_frames : int
+        Frames drawn with their truth box in ``frames.png``.
+    """
+
+    mode: Literal["rendered", "box"] = "rendered"
+    camera: Literal["sim", "ardrone2"] = "sim"
+    vehicle: Literal["indoor", "outdoor"] = "indoor"
+    duration_s: float = 30.0
+    world: WorldConfig = field(default_factory=WorldConfig)
+    navdata: NavdataConfig = field(default_factory=NavdataConfig)
+    follower: FollowerConfig = field(default_factory=FollowerConfig)
+    record: bool = True
+    box_noise_lambda: float = 0.1
+    sample_frames: int = 4
+
+    def __post_init__(self) -> None:
+        if not self.duration_s > 0:
+            raise ValueError("duration_s: expected a positive duration")
+
+
+CONFIG = PursuitConfig
+
+
+def world_params(config: PursuitConfig) -> object:
+    """The :class:`sim.pursuit_world.PursuitWorldParams` of a configuration."""
+    from sim.ardrone import ArDroneParams
+    from sim.pursuit_world import PathParams, PursuitWorldParams
+    from sim.sensors import ARDRONE2_CAMERA, SIM_CAMERA, BoxNoiseParams, NavdataNoiseParams
+
+    w = config.world
+    drone = ArDroneParams() if config.vehicle == "indoor" else ArDroneParams.outdoor()
+    return PursuitWorldParams(
+        scene=w.scene,
+        path=PathParams(kind=w.path_kind, length_m=w.path_length_m, speed_mps=w.speed_mps,
+                        zigzag_amplitude_m=w.zigzag_amplitude_m,
+                        area_half_size_m=w.area_half_size_m),
+        start_distance_m=w.start_distance_m, start_altitude_m=config.follower.altitude_m,
+        occluders=w.occluders, occluder_offset_m=w.occluder_offset_m,
+        occluder_spacing_m=w.occluder_spacing_m, bystanders=w.bystanders,
+        bystanders_similar=w.bystanders_similar, drone=drone,
+        camera=SIM_CAMERA if config.camera == "sim" else ARDRONE2_CAMERA,
+        navdata=NavdataNoiseParams(
+            odometry_noise_level=config.navdata.odometry_noise_level,
+            latency_s=config.navdata.latency_s,
+            velocity_bias_walk_mps_per_sqrt_s=config.navdata.velocity_bias_walk_mps_per_sqrt_s,
+            yaw_drift_rad_per_sqrt_s=config.navdata.yaw_drift_rad_per_sqrt_s),
+        box=BoxNoiseParams(box_noise_lambda=config.box_noise_lambda), shadows=w.shadows)
+
+
+def make_pursuer(config: PursuitConfig, params: object, rng: np.random.Generator) -> object:
+    """The configured pursuer."""
+    from sim.pursuers import FollowerParams, HoverOnly, ScriptedFollower
+
+    f = config.follower
+    if f.kind == "hover":
+        return HoverOnly()
+    fp = FollowerParams(distance_m=f.distance_m, lateral_offset_m=f.lateral_offset_m,
+                        altitude_m=f.altitude_m, reaction_delay_s=f.reaction_delay_s,
+                        sloppiness=f.sloppiness, look_away_every_s=f.look_away_every_s,
+                        look_away_s=f.look_away_s, look_away_rad=f.look_away_rad)
+    return ScriptedFollower(fp, params.drone, rng, params.drone.control_hz)  # type: ignore
+
+
+def dead_reckoning(samples: list) -> np.ndarray:
+    """Drone positions (x, y) integrated from navdata by Eq. 3.4 (start at the origin)."""
+    a = navdata_array(samples)
+    t, yaw, vx, vy = a[:, 0], a[:, 3], a[:, 5], a[:, 6]
+    dt = np.diff(t, prepend=t[0])
+    dx = (vx * np.cos(yaw) - vy * np.sin(yaw)) * dt
+    dy = (vx * np.sin(yaw) + vy * np.cos(yaw)) * dt
+    return np.stack([np.cumsum(dx), np.cumsum(dy)], axis=1)
+
+
+def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
+    """Fly, record, read back and report."""
+    from sim.flight import fly
+    from sim.flight_recording import FlightRecorder
+    from sim.pursuit_world import build_pursuit_world
+
+    params = world_params(config)
+    world_ss, pursuer_ss = ctx.seeds.spawn(2)
+    t0 = time.perf_counter()
+    world = build_pursuit_world(params, world_ss, render=config.mode == "rendered")
+    pursuer = make_pursuer(config, params, np.random.default_rng(pursuer_ss))
+    recorder = FlightRecorder(ctx.out_dir / "recording", params.camera) if config.record \
+        else None
+    n_frames = round(config.duration_s * params.camera.fps)
+    picks = set(np.linspace(0, n_frames - 1, max(1, config.sample_frames)).astype(int).tolist())
+    samples: list = []
+
+    def on_frame(fr: object) -> None:
+        if recorder:
+            recorder.add_frame(fr)  # type: ignore[arg-type]
+        if fr.index in picks and fr.rgb is not None:  # type: ignore[attr-defined]
+            samples.append(fr)
+
+    chase = None
+    try:
+        log = fly(world, pursuer, config.duration_s,
+                  on_navdata=recorder.add_navdata if recorder else None, on_frame=on_frame,
+                  progress=ctx.progress)
+        ctx.timings["flight_s"] = time.perf_counter() - t0
+        if config.mode == "rendered":
+            chase = world.chase_view()
+    finally:
+        world.close()
+    metrics = _world_metrics(config, params, world, log)
+    if recorder:
+        t1 = time.perf_counter()
+        recorder.close()
+        metrics["recording"] = _read_back(ctx.out_dir / "recording", log, config)
+        ctx.timings["recording_s"] = time.perf_counter() - t1
+    plots = [_plot_trajectory(ctx, log, world), _plot_visibility(ctx, log)]
+    if samples:
+        plots.append(_plot_frames(ctx, samples, chase))
+    hidden = metrics["target"]
+    report = "\n".join([
+        "## Flight", "",
+        f"- {config.world.scene}, path `{config.world.path_kind}` at "
+        f"{config.world.speed_mps} m/s, {config.duration_s:g} s, {config.mode} mode, camera "
+        f"`{config.camera}`, follower `{config.follower.kind}`.",
+        f"- Target in view {100 * hidden['in_view_fraction']:.1f} % of frames, hidden behind "
+        f"something {100 * hidden['occluded_fraction']:.1f} %, longest gap without a visible "
+        f"target {hidden['longest_gap_s']:.2f} s.",
+        f"- Crashed: {log.crashed_at_s is not None}.",
+    ])
+    passed = None
+    if "recording" in metrics:
+        passed = bool(metrics["recording"]["consistent"]) and log.crashed_at_s is None
+    return RunOutcome(metrics, report, plots, passed)
+
+
+def _world_metrics(config: PursuitConfig, params: object, world: object, log: object) -> dict:
+    frames = log.frames  # type: ignore[attr-defined]
+    tr = [f.truth for f in frames]
+    n = len(tr)
+    in_view = np.array([t.in_view for t in tr])
+    vis = np.array([t.visible_fraction for t in tr])
+    seen = vis >= 0.5
+    gap, longest = 0, 0
+    for s in seen:
+        gap = 0 if s else gap + 1
+        longest = max(longest, gap)
+    dt = 1.0 / params.camera.fps  # type: ignore[attr-defined]
+    rel = np.array([t.target_drone_m for t in tr]) if n else np.zeros((0, 3))
+    dist = np.linalg.norm(rel[:, :2], axis=1) if n else np.zeros(0)
+    bearing = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) if n else np.zeros(0)
+    nav = log.navdata  # type: ignore[attr-defined]
+    out = {
+        "frames": n, "duration_s": n * dt,
+        "crashed": log.crashed_at_s is not None,  # type: ignore[attr-defined]
+        "target": {
+            "in_view_fraction": float(in_view.mean()) if n else 0.0,
+            "visible_fraction_mean": float(vis.mean()) if n else 0.0,
+            "occluded_fraction": float(np.mean(in_view & (vis < 0.5))) if n else 0.0,
+            "out_of_view_fraction": float(np.mean(~in_view)) if n else 0.0,
+            "longest_gap_s": longest * dt,
+            "present_frames": int(np.sum(seen)), "absent_frames": int(np.sum(~seen)),
+        },
+        "follower": {
+            "distance_mean_m": float(dist.mean()) if n else None,
+            "distance_min_m": float(dist.min()) if n else None,
+            "bearing_rms_deg": float(np.sqrt(np.mean(bearing ** 2))) if n else None,
+        },
+        "navdata": {"samples": len(nav)},
+    }
+    if len(nav) > 1:
+        t_nav = np.array([s.t_s for s in nav])
+        out["navdata"]["rate_hz"] = float((len(nav) - 1) / (t_nav[-1] - t_nav[0]))
+        if n:
+            # dead-reckoned displacement from navdata vs the true displacement over the flight
+            p = dead_reckoning(nav)
+            true_start = tr[0].world_from_drone.translation[:2]
+            true_end = tr[-1].world_from_drone.translation[:2]
+            k0 = int(np.searchsorted(t_nav, tr[0].t_s))
+            k1 = int(np.searchsorted(t_nav, tr[-1].t_s)) - 1
+            est = p[k1] - p[k0]  # navdata yaw is the world yaw (plus its drift)
+            true = true_end - true_start
+            out["navdata"]["dead_reckoning_error_m"] = float(np.linalg.norm(est - true))
+            out["navdata"]["path_length_m"] = float(np.sum(np.linalg.norm(
+                np.diff(np.array([t.world_from_drone.translation[:2] for t in tr]), axis=0),
+                axis=1)))
+    if config.mode == "box":
+        boxes = [f.sensor_box for f in frames]
+        out["box_sensor"] = {"detections": int(sum(b is not None for b in boxes)),
+                             "detection_fraction": float(np.mean([b is not None for b in boxes]))
+                             if n else 0.0}
+    return out
+
+
+def _read_back(folder: object, log: object, config: PursuitConfig) -> dict:
+    nav = log.navdata  # type: ignore[attr-defined]
+    out: dict = {}
+    a = navdata_array(nav)
+    csv_back = navdata_array(read_navdata_csv(folder / "navdata.csv").samples)  # type: ignore
+    out["navdata_csv_max_error"] = float(np.max(np.abs(csv_back - a))) if a.size else 0.0
+    mav = read_mavlink_navdata(folder / "flight.tlog",  # type: ignore[operator]
+                               t0_unix_s=DEFAULT_START_UNIX_S)
+    m = navdata_array(mav.samples)
+    d = np.abs(m - a)
+    d[:, 3] = np.abs((m[:, 3] - a[:, 3] + np.pi) % (2 * np.pi) - np.pi)
+    out["mavlink_samples"] = len(mav.samples)
+    out["mavlink_max_error"] = float(np.max(d)) if d.size else 0.0
+    truth = read_pursuit_truth(folder / "truth.csv")  # type: ignore[operator]
+    frames = log.frames  # type: ignore[attr-defined]
+    out["truth_rows"] = len(truth)
+    out["truth_max_position_error_m"] = float(max(
+        (np.max(np.abs(r.target_drone_m - f.truth.target_drone_m)) for r, f in
+         zip(truth, frames)), default=0.0))
+    if config.mode == "rendered":
+        video = VideoReader(folder / "video.mp4")  # type: ignore[operator]
+        stamps = [f.t_s for f in video]
+        out["video_frames"] = len(stamps)
+        out["video_timestamp_max_error_s"] = float(max(
+            (abs(s - f.t_s) for s, f in zip(stamps, frames)), default=0.0))
+    out["consistent"] = bool(
+        out["navdata_csv_max_error"] < 1e-5 and out["mavlink_max_error"] < 1e-4
+        and len(mav.samples) == len(nav) and len(truth) == len(frames)
+        and out["truth_max_position_error_m"] < 1e-5
+        and (config.mode != "rendered" or (out["video_frames"] == len(frames)
+                                           and out["video_timestamp_max_error_s"] < 1e-5)))
+    return out
+
+
+def _plot_trajectory(ctx: RunContext, log: object, world: object) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = [f.truth for f in log.frames]  # type: ignore[attr-defined]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    if tr:
+        d = np.array([t.world_from_drone.translation for t in tr])
+        g = np.array([t.target_world_m for t in tr])
+        ax.plot(g[:, 0], g[:, 1], "-", color="C3", label="target (truth)")
+        ax.plot(d[:, 0], d[:, 1], "-", color="C0", label="drone (truth)")
+        ax.plot(d[0, 0], d[0, 1], "o", color="C0")
+        ax.plot(g[0, 0], g[0, 1], "o", color="C3")
+    m = world.scene.model  # type: ignore[attr-defined]
+    occ = world.scene.geom_ids_with_label(["occluder"])  # type: ignore[attr-defined]
+    if len(occ):
+        ax.plot(m.geom_pos[occ, 0], m.geom_pos[occ, 1], "s", color="C2", label="occluders")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=8)
+    ax.set_title("Top view (world frame)")
+    return save_figure(fig, ctx.out_dir / "trajectory.png")
+
+
+def _plot_visibility(ctx: RunContext, log: object) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = [f.truth for f in log.frames]  # type: ignore[attr-defined]
+    t = np.array([x.t_s for x in tr])
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 4.5), sharex=True)
+    a1.plot(t, [x.visible_fraction for x in tr], label="visible fraction")
+    a1.plot(t, [float(x.in_view) for x in tr], "--", label="centre in view")
+    a1.set_ylim(-0.05, 1.05)
+    a1.legend(fontsize=8)
+    rel = np.array([x.target_drone_m for x in tr]) if tr else np.zeros((0, 3))
+    if len(rel):
+        a2.plot(t, rel[:, 0], label="x forward")
+        a2.plot(t, rel[:, 1], label="y left")
+        a2.plot(t, rel[:, 2], label="z up")
+    a2.set_ylabel("target in robot frame [m]")
+    a2.set_xlabel("t [s]")
+    a2.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, ctx.out_dir / "visibility.png")
+
+
+def _plot_frames(ctx: RunContext, samples: list, chase: object) -> str:
+    import cv2
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(samples) + (chase is not None)
+    cols = min(3, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows), squeeze=False)
+    for ax, fr in zip(axes.ravel(), samples):
+        img = fr.rgb.copy()
+        b = fr.truth.box
+        if b is not None:
+            x0, y0, x1, y1 = (int(round(v)) for v in b.xyxy)
+            cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (255, 255, 0), 2)
+        ax.imshow(img)
+        ax.set_title(f"t = {fr.t_s:.2f} s, visible {fr.truth.visible_fraction:.2f}", fontsize=8)
+    if chase is not None:
+        axes.ravel()[len(samples)].imshow(chase)
+        axes.ravel()[len(samples)].set_title("chase view (end of flight)", fontsize=8)
+    for ax in axes.ravel():
+        ax.axis("off")
+    fig.tight_layout()
+    return save_figure(fig, ctx.out_dir / "frames.png")
+

@@ -1,0 +1,705 @@
+"""The pursuit world: an AR.Drone, a walking person, scenes with occluders, sensors and truth.
+
+:class:`PursuitWorld` advances the simulation one firmware step (200 Hz) at a time, emits navdata
+samples as they arrive, renders the front camera when a frame is due (or, in box-sensor mode,
+projects the target's box without rendering, as the dissertation's own simulation did), and gives
+the ground truth of every camera frame as a separate :class:`FrameTruth` record.
+
+Scenes: ``park`` (grass, trees, benches, paths and blob shadows), ``room`` (a large indoor room
+with furniture and pillars) and ``corridor`` (a long hall with doors and columns). Occluders are
+placed along the target's path on the side the follower flies, so that the target is hidden for
+seconds at a time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import cv2
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
+from sim import textures
+from sim.ardrone import ArDroneCommand, ArDroneFirmware, ArDroneParams, add_ardrone
+from sim.human import Clothing, PersonParams, Walker, WalkPath, add_person, make_path
+from sim.render import Renderer, RenderOptions
+from sim.scene import Scene, SceneBuilder
+from sim.sensors import (
+    SIM_CAMERA,
+    BoxNoiseParams,
+    BoxSensor,
+    CameraPreset,
+    DistortionWarp,
+    NavdataNoiseParams,
+    NavdataSensor,
+    check_rate,
+)
+
+__all__ = ["FrameTruth", "PathParams", "PursuitFrame", "PursuitWorld", "PursuitWorldParams",
+           "SceneKind", "build_pursuit_world"]
+
+SceneKind = Literal["park", "room", "corridor"]
+LABELS = ("ground", "wall", "vegetation", "furniture", "occluder", "drone", "target", "bystander")
+TARGET_GROUP = 2
+
+
+@dataclass(frozen=True, kw_only=True)
+class PathParams:
+    """The target's walk (see :func:`sim.human.make_path`)."""
+
+    kind: Literal["straight", "zigzag", "random", "stop_and_go", "loop"] = "straight"
+    length_m: float = 40.0
+    speed_mps: float = 1.2
+    zigzag_amplitude_m: float = 2.0
+    zigzag_period_m: float = 8.0
+    area_half_size_m: float = 6.0
+    stop_every_m: float = 6.0
+    stop_s: float = 2.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class PursuitWorldParams:
+    """Everything that defines one pursuit world.
+
+    Attributes
+    ----------
+    scene : {"park", "room", "corridor"}
+    path : PathParams
+    start_distance_m : float
+        Initial distance from drone to target (drone behind the target, facing it).
+    start_altitude_m : float
+        Initial drone altitude.
+    occluders : int
+        Occluders placed along the path, ``occluder_offset_m`` to the right of it.
+    occluder_offset_m : float
+    occluder_spacing_m : float
+    bystanders : int
+        Other people walking random paths, dressed like the target when
+        ``bystanders_similar`` is true.
+    bystanders_similar : bool
+    drone : ArDroneParams
+    person : PersonParams
+    camera : CameraPreset
+    navdata : NavdataNoiseParams
+    box : BoxNoiseParams
+    shadows : bool
+        Shadow mapping (costly on the software renderer; blob shadows are always drawn).
+    camera_blur_sigma_px : float
+        Optical blur of the front camera (renders are not anti-aliased).
+    camera_noise_sigma : float
+        Sensor noise, 8-bit grey levels (a bank of 8 seeded noise frames is cycled).
+    """
+
+    scene: SceneKind = "park"
+    path: PathParams = field(default_factory=PathParams)
+    start_distance_m: float = 4.0
+    start_altitude_m: float = 1.3
+    occluders: int = 0
+    occluder_offset_m: float = 1.6
+    occluder_spacing_m: float = 7.0
+    bystanders: int = 0
+    bystanders_similar: bool = True
+    drone: ArDroneParams = field(default_factory=ArDroneParams)
+    person: PersonParams = field(default_factory=PersonParams)
+    camera: CameraPreset = SIM_CAMERA
+    navdata: NavdataNoiseParams = field(default_factory=NavdataNoiseParams)
+    box: BoxNoiseParams = field(default_factory=BoxNoiseParams)
+    shadows: bool = False
+    camera_blur_sigma_px: float = 0.7
+    camera_noise_sigma: float = 2.0
+
+
+@dataclass(frozen=True, eq=False)
+class FrameTruth:
+    """Ground truth at one camera frame (kept apart from the observation).
+
+    Attributes
+    ----------
+    t_s : float
+    world_from_drone : Pose
+        Body frame x forward, y left, z up.
+    world_from_camera : Pose
+        OpenCV camera frame.
+    target_world_m, target_velocity_world_mps : (3,) ndarray
+        Centre of the target's bounding cylinder and its velocity.
+    target_drone_m, target_velocity_drone_mps : (3,) ndarray
+        The same in the drone's body frame (the dissertation's "robot frame").
+    box : BoundingBox or None
+        Box of the target's visible pixels (label render), or in box-sensor mode the projected
+        bounding cylinder (Eq. 3.13) clipped to the image; None when nothing of it is visible.
+    box_full : BoundingBox or None
+        Box of the whole target ignoring occluders (clipped to the image).
+    visible_fraction : float
+        Visible target pixels / target pixels with occluders removed (same image bounds);
+        0 when the target is out of view.
+    in_view : bool
+        The target's centre projects inside the image, in front of the camera.
+    crashed : bool
+    """
+
+    t_s: float
+    world_from_drone: Pose
+    world_from_camera: Pose
+    target_world_m: NDArray[np.float64]
+    target_velocity_world_mps: NDArray[np.float64]
+    target_drone_m: NDArray[np.float64]
+    target_velocity_drone_mps: NDArray[np.float64]
+    box: BoundingBox | None
+    box_full: BoundingBox | None
+    visible_fraction: float
+    in_view: bool
+    crashed: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class PursuitFrame:
+    """One camera frame: the observation (image or sensor box) and its truth.
+
+    Attributes
+    ----------
+    index : int
+    t_s : float
+    rgb : (H, W, 3) uint8 ndarray or None
+        None in box-sensor mode.
+    sensor_box : BoundingBox or None
+        Box-sensor measurement (box-sensor mode only).
+    truth : FrameTruth
+    labels : (H, W) int32 ndarray or None
+    """
+
+    index: int
+    t_s: float
+    rgb: NDArray[np.uint8] | None
+    sensor_box: BoundingBox | None
+    truth: FrameTruth
+    labels: NDArray[np.int32] | None = None
+
+
+# --------------------------------------------------------------------------------------------
+# scene construction
+# --------------------------------------------------------------------------------------------
+
+
+def _box(b: SceneBuilder, name: str, label: str, pos: list[float], size: list[float],
+         rgba: list[float] | None = None, material: str | None = None, yaw: float = 0.0,
+         collide: bool = True) -> None:
+    kw: dict = dict(type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size,
+                    euler=[0.0, 0.0, yaw])
+    if material:
+        kw["material"] = material
+    else:
+        kw["rgba"] = rgba or [0.5, 0.5, 0.5, 1]
+    if not collide:
+        kw.update(contype=0, conaffinity=0)
+    b.add_geom(b.world, name=name, label=label, **kw)
+
+
+def _blob_shadow(b: SceneBuilder, name: str, x: float, y: float, rx: float, ry: float) -> None:
+    b.add_geom(b.world, name=name, label="ground", type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+               pos=[x, y, 0.002], size=[rx, ry, 0.001], rgba=[0.05, 0.08, 0.03, 0.45],
+               contype=0, conaffinity=0)
+
+
+def _tree(b: SceneBuilder, k: int, x: float, y: float, rng: np.random.Generator) -> None:
+    h = float(rng.uniform(2.5, 4.0))
+    r = float(rng.uniform(0.12, 0.22))
+    b.add_geom(b.world, name=f"tree{k}_trunk", label="vegetation",
+               type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[x, y, h / 2], size=[r, h / 2],
+               rgba=[0.35, 0.24, 0.14, 1])
+    for j in range(3):
+        cr = float(rng.uniform(0.9, 1.5))
+        off = rng.uniform(-0.5, 0.5, 2)
+        green = rng.uniform([0.10, 0.30, 0.06], [0.22, 0.50, 0.14])
+        b.add_geom(b.world, name=f"tree{k}_crown{j}", label="vegetation",
+                   type=mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+                   pos=[x + off[0], y + off[1], h + float(rng.uniform(0.2, 0.9))],
+                   size=[cr, cr * 0.9, cr * 0.8], rgba=[*green, 1], contype=0, conaffinity=0)
+    _blob_shadow(b, f"tree{k}_shadow", x + 0.6, y - 0.5, 1.6, 1.4)
+
+
+def _bench(b: SceneBuilder, k: int, x: float, y: float, yaw: float) -> None:
+    wood = [0.45, 0.30, 0.16, 1]
+    _box(b, f"bench{k}_seat", "furniture", [x, y, 0.45], [0.8, 0.22, 0.03], wood, yaw=yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
+    _box(b, f"bench{k}_back", "furniture", [x - 0.2 * s, y + 0.2 * c, 0.75], [0.8, 0.03, 0.2],
+         wood, yaw=yaw)
+    for i, dx in enumerate((-0.7, 0.7)):
+        _box(b, f"bench{k}_leg{i}", "furniture", [x + dx * c, y + dx * s, 0.22],
+             [0.04, 0.2, 0.22], [0.2, 0.2, 0.2, 1], yaw=yaw)
+    _blob_shadow(b, f"bench{k}_shadow", x + 0.3, y - 0.3, 0.9, 0.35)
+
+
+def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
+    b.add_image_material("grass", textures.grass(rng), repeat=(60, 60))
+    b.add_geom(b.world, name="ground", label="ground", type=mujoco.mjtGeom.mjGEOM_PLANE,
+               size=[80, 80, 0.1], material="grass")
+    b.spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+                       builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[0.6, 0.75, 0.95],
+                       rgb2=[0.2, 0.35, 0.6], width=64, height=64)
+    # a gravel footpath under the walk, trees and benches beside it
+    w = path.waypoints_m
+    for i in range(len(w) - 1):
+        d = w[i + 1] - w[i]
+        length = float(np.linalg.norm(d))
+        if length < 1e-6:
+            continue
+        mid = (w[i] + w[i + 1]) / 2
+        _box(b, f"footpath{i}", "ground", [float(mid[0]), float(mid[1]), 0.001],
+             [length / 2 + 0.6, 0.9, 0.001], [0.62, 0.57, 0.48, 1],
+             yaw=math.atan2(d[1], d[0]), collide=False)
+    lo, hi = w.min(0) - 15, w.max(0) + 15
+    k = 0
+    for _ in range(400):
+        if k >= 28:
+            break
+        x, y = rng.uniform(lo, hi)
+        seg_d = _distance_to_path(np.array([x, y]), w)
+        if seg_d < 4.0:
+            continue
+        _tree(b, k, float(x), float(y), rng)
+        k += 1
+    for j in range(6):
+        i = int(rng.integers(len(w) - 1))
+        a = float(rng.uniform(0, 1))
+        p = w[i] + a * (w[i + 1] - w[i])
+        d = w[i + 1] - w[i]
+        n = np.array([-d[1], d[0]]) / (np.linalg.norm(d) + 1e-9)
+        side = 1.0 if rng.uniform() < 0.5 else -1.0
+        q = p + side * 2.2 * n
+        _bench(b, j, float(q[0]), float(q[1]), math.atan2(d[1], d[0]))
+
+
+def _distance_to_path(p: NDArray, w: NDArray) -> float:
+    best = math.inf
+    for i in range(len(w) - 1):
+        a, c = w[i], w[i + 1]
+        d = c - a
+        t = float(np.clip(np.dot(p - a, d) / (np.dot(d, d) + 1e-12), 0, 1))
+        best = min(best, float(np.linalg.norm(p - (a + t * d))))
+    return best
+
+
+def _walls(b: SceneBuilder, cx: float, cy: float, half_x: float, half_y: float, height: float,
+           material: str) -> None:
+    t = 0.1
+    for name, pos, size in (
+            ("wall_n", [cx, cy + half_y + t, height / 2], [half_x + 2 * t, t, height / 2]),
+            ("wall_s", [cx, cy - half_y - t, height / 2], [half_x + 2 * t, t, height / 2]),
+            ("wall_e", [cx + half_x + t, cy, height / 2], [t, half_y, height / 2]),
+            ("wall_w", [cx - half_x - t, cy, height / 2], [t, half_y, height / 2])):
+        _box(b, name, "wall", pos, size, material=material)
+    _box(b, "ceiling", "wall", [cx, cy, height + t], [half_x + 2 * t, half_y + 2 * t, t],
+         [0.92, 0.92, 0.9, 1])
+
+
+def _indoor_common(b: SceneBuilder, rng: np.random.Generator, floor: str) -> None:
+    b.spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
+    b.add_image_material("floor", textures.planks(rng) if floor == "planks" else
+                         textures.tiles(rng), repeat=(20, 20))
+    b.add_image_material("plaster", textures.noise_texture(rng, 128, (0.85, 0.83, 0.78), 0.05),
+                         repeat=(8, 2))
+    b.add_geom(b.world, name="ground", label="ground", type=mujoco.mjtGeom.mjGEOM_PLANE,
+               size=[60, 60, 0.1], material="floor")
+
+
+def _room(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
+    _indoor_common(b, rng, "planks")
+    w = path.waypoints_m
+    lo, hi = w.min(0), w.max(0)
+    centre = (lo + hi) / 2
+    half = np.maximum((hi - lo) / 2 + [6.0, 4.0], [8.0, 6.0])
+    _walls(b, float(centre[0]), float(centre[1]), float(half[0]), float(half[1]), 3.2, "plaster")
+    for i in range(4):
+        light_pos = [float(centre[0] + (i - 1.5) * half[0] / 2), float(centre[1]), 3.0]
+        b.world.add_light(name=f"lamp{i}", pos=light_pos, dir=[0, 0, -1],
+                          diffuse=[0.35, 0.35, 0.33], castshadow=False)
+    k = 0
+    for _ in range(200):
+        if k >= 10:
+            break
+        x = float(rng.uniform(centre[0] - half[0] + 1, centre[0] + half[0] - 1))
+        y = float(rng.uniform(centre[1] - half[1] + 1, centre[1] + half[1] - 1))
+        if _distance_to_path(np.array([x, y]), w) < 2.5:
+            continue
+        colour = [*rng.uniform(0.2, 0.8, 3), 1]
+        if k % 3 == 0:  # table
+            _box(b, f"table{k}", "furniture", [x, y, 0.74], [0.6, 0.4, 0.03], colour)
+            for j, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
+                _box(b, f"table{k}_leg{j}", "furniture", [x + 0.55 * sx, y + 0.35 * sy, 0.36],
+                     [0.03, 0.03, 0.36], [0.25, 0.25, 0.25, 1])
+        elif k % 3 == 1:  # shelf
+            _box(b, f"shelf{k}", "furniture", [x, y, 0.9], [0.5, 0.2, 0.9], colour)
+        else:  # pillar
+            b.add_geom(b.world, name=f"pillar{k}", label="furniture",
+                       type=mujoco.mjtGeom.mjGEOM_CYLINDER, pos=[x, y, 1.6], size=[0.25, 1.6],
+                       rgba=[0.8, 0.8, 0.78, 1])
+        k += 1
+
+
+def _corridor(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
+    _indoor_common(b, rng, "tiles")
+    w = path.waypoints_m
+    lo, hi = w.min(0), w.max(0)
+    centre = (lo + hi) / 2
+    half = np.array([(hi[0] - lo[0]) / 2 + 8.0, max(1.4, (hi[1] - lo[1]) / 2 + 1.2)])
+    _walls(b, float(centre[0]), float(centre[1]), float(half[0]), float(half[1]), 2.8, "plaster")
+    n_lamps = int(2 * half[0] // 5)
+    for i in range(n_lamps):
+        x = float(centre[0] - half[0] + 2.5 + 5 * i)
+        b.world.add_light(name=f"lamp{i}", pos=[x, float(centre[1]), 2.7], dir=[0, 0, -1],
+                          diffuse=[0.3, 0.3, 0.3], castshadow=False, attenuation=[1, 0.05, 0])
+        _box(b, f"lamp{i}_panel", "wall", [x, float(centre[1]), 2.79], [0.6, 0.15, 0.01],
+             [1, 1, 0.95, 1], collide=False)
+    x = float(centre[0] - half[0] + 2.0)
+    k = 0
+    while x < centre[0] + half[0] - 1:
+        side = 1.0 if k % 2 == 0 else -1.0
+        y = float(centre[1] + side * (half[1] - 0.02))
+        colour = [*rng.uniform(0.3, 0.7, 3), 1]
+        _box(b, f"door{k}", "wall", [x, y, 1.05], [0.45, 0.03, 1.05], colour, collide=False)
+        if k % 3 == 2:
+            _box(b, f"column{k}", "wall", [x + 1.5, float(centre[1] - side * (half[1] - 0.15)),
+                                           1.4], [0.15, 0.15, 1.4], [0.75, 0.75, 0.72, 1])
+        x += float(rng.uniform(3.0, 4.5))
+        k += 1
+
+
+def _occluders(b: SceneBuilder, params: PursuitWorldParams, path: WalkPath,
+               rng: np.random.Generator) -> None:
+    """Tall panels / hedges beside the path on the follower's (right) side."""
+    w = path.waypoints_m
+    seg = np.linalg.norm(np.diff(w, axis=0), axis=1)
+    cum = np.r_[0, np.cumsum(seg)]
+    total = float(cum[-1])
+    for k in range(params.occluders):
+        s = params.occluder_spacing_m * (k + 1)
+        if s > total - 2:
+            break
+        i = int(np.searchsorted(cum, s, side="right")) - 1
+        i = min(i, len(w) - 2)
+        a = (s - cum[i]) / max(seg[i], 1e-9)
+        p = w[i] + a * (w[i + 1] - w[i])
+        d = (w[i + 1] - w[i]) / max(seg[i], 1e-9)
+        right = np.array([d[1], -d[0]])
+        q = p + params.occluder_offset_m * right
+        yaw = math.atan2(d[1], d[0])
+        if params.scene == "park":
+            colour = [0.12, 0.32, 0.1, 1]  # a hedge
+        else:
+            colour = [*rng.uniform(0.35, 0.6, 3), 1]  # a partition panel
+        length = float(rng.uniform(1.6, 2.4))
+        _box(b, f"occluder{k}", "occluder", [float(q[0]), float(q[1]), 1.1],
+             [length / 2, 0.15, 1.1], colour, yaw=yaw)
+
+
+def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequence,
+                        *, render: bool = True) -> PursuitWorld:
+    """Build a world; ``seeds`` is spawned into scene, path, navdata, box and bystander streams.
+
+    ``render=False`` gives the box-sensor mode: no renderer is created.
+    """
+    scene_ss, path_ss, nav_ss, box_ss, crowd_ss, cam_ss = seeds.spawn(6)
+    scene_rng, path_rng = np.random.default_rng(scene_ss), np.random.default_rng(path_ss)
+    crowd_rng = np.random.default_rng(crowd_ss)
+    pp = params.path
+    path = make_path(pp.kind, path_rng, start_m=(0.0, 0.0), heading_rad=0.0,
+                     length_m=pp.length_m, speed_mps=pp.speed_mps,
+                     zigzag_amplitude_m=pp.zigzag_amplitude_m,
+                     zigzag_period_m=pp.zigzag_period_m, area_half_size_m=pp.area_half_size_m,
+                     stop_every_m=pp.stop_every_m, stop_s=pp.stop_s)
+    warp = DistortionWarp(params.camera)
+    size = (max(warp.source_width, 640), max(warp.source_height, 480))
+    b = SceneBuilder(f"pursuit_{params.scene}", labels=LABELS,
+                     timestep_s=1.0 / params.drone.physics_hz, offscreen_size=size)
+    b.spec.visual.map.znear = 0.02
+    b.spec.visual.map.zfar = 400.0
+    q = b.spec.visual.quality
+    q.shadowsize, q.numslices, q.numstacks, q.numquads = 2048, 16, 10, 1  # measured: 2x faster
+    {"park": _park, "room": _room, "corridor": _corridor}[params.scene](b, scene_rng, path)
+    if params.scene == "park":
+        b.world.add_light(name="sun", pos=[0, 0, 30], dir=[-0.35, 0.3, -1.0],
+                          type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+                          diffuse=[0.75, 0.72, 0.65], castshadow=params.shadows)
+    _occluders(b, params, path, scene_rng)
+    d0 = path.waypoints_m[1] - path.waypoints_m[0]
+    heading = math.atan2(d0[1], d0[0])
+    start = path.waypoints_m[0] - params.start_distance_m * d0 / np.linalg.norm(d0)
+    add_ardrone(b, params.drone, pos=[float(start[0]), float(start[1]),
+                                      params.start_altitude_m], yaw_rad=heading)
+    add_person(b, params.person, name="target", label="target", group=TARGET_GROUP,
+               pos=[float(path.waypoints_m[0][0]), float(path.waypoints_m[0][1]), 0.0])
+    walkers_spec = []
+    for k in range(params.bystanders):
+        if params.bystanders_similar:
+            shirt = tuple(np.clip(np.array(params.person.clothing.shirt)
+                                  + crowd_rng.uniform(-0.08, 0.08, 3), 0, 1))
+        else:
+            shirt = tuple(crowd_rng.uniform(0.1, 0.9, 3))
+        person = PersonParams(height_m=float(crowd_rng.uniform(1.6, 1.9)),
+                              clothing=Clothing(shirt=shirt,  # type: ignore[arg-type]
+                                                trousers=tuple(crowd_rng.uniform(0.05, 0.5, 3))))
+        start_b = path.waypoints_m[int(crowd_rng.integers(len(path.waypoints_m)))] + \
+            crowd_rng.uniform(-6, 6, 2)
+        bpath = make_path("random", crowd_rng, start_m=start_b, length_m=pp.length_m * 1.5,
+                          speed_mps=float(crowd_rng.uniform(0.6, 1.4)), area_half_size_m=7.0)
+        add_person(b, person, name=f"bystander{k}", label="bystander", group=1,
+                   pos=[float(start_b[0]), float(start_b[1]), 0.0])
+        walkers_spec.append((f"bystander{k}", bpath, person))
+    chase = b.add_body(b.world, name="chase_rig", mocap=True, pos=[0, 0, 3])
+    chase.add_camera(name="chase", fovy=55.0)
+    scene = b.compile()
+    return PursuitWorld(scene, params, path, walkers_spec, warp,
+                        NavdataSensor(params.navdata, params.drone.control_hz,
+                                      np.random.default_rng(nav_ss)),
+                        BoxSensor(params.box, np.random.default_rng(box_ss)),
+                        np.random.default_rng(cam_ss), render=render)
+
+
+# --------------------------------------------------------------------------------------------
+# the world
+# --------------------------------------------------------------------------------------------
+
+
+class PursuitWorld:
+    """A running pursuit simulation. Build it with :func:`build_pursuit_world`."""
+
+    def __init__(self, scene: Scene, params: PursuitWorldParams, path: WalkPath,
+                 bystanders: list[tuple[str, WalkPath, PersonParams]], warp: DistortionWarp,
+                 navdata: NavdataSensor, box_sensor: BoxSensor, camera_rng: np.random.Generator,
+                 *, render: bool) -> None:
+        self.scene, self.params, self.path = scene, params, path
+        self.firmware = ArDroneFirmware(scene, params.drone)
+        self.target = Walker(scene, "target", path, params.person)
+        self.bystanders = [Walker(scene, n, p, pp) for n, p, pp in bystanders]
+        self.warp = warp
+        self.navdata = navdata
+        self.box_sensor = box_sensor
+        self.camera = params.camera
+        self.frame_every = check_rate("camera", params.camera.fps, params.drone.control_hz)
+        self.control_dt = 1.0 / params.drone.control_hz
+        self.render_mode = render
+        self._step = 0
+        self._frame = 0
+        self.crashed = False
+        m = scene.model
+        self._cam_id = scene.camera_id("ardrone_front")
+        m.cam_fovy[self._cam_id] = warp.source_fovy_deg
+        self._src_intr = CameraIntrinsics.from_fovy(warp.source_width, warp.source_height,
+                                                    math.radians(warp.source_fovy_deg))
+        self._drone_geoms = set(int(g) for g in np.nonzero(m.geom_bodyid == self.firmware.body_id
+                                                           )[0])
+        self._target_label = scene.label_id("target")
+        self._renderer: Renderer | None = None
+        self._chase: Renderer | None = None
+        k = params.camera
+        self._noise_bank = [np.round(camera_rng.normal(0, params.camera_noise_sigma,
+                                                       (k.height, k.width, 3))).astype(np.int16)
+                            for _ in range(8 if params.camera_noise_sigma > 0 else 0)]
+        self._noise_pick = camera_rng
+        if render:
+            self._renderer = Renderer(scene, warp.source_width, warp.source_height,
+                                      RenderOptions(shadows=params.shadows))
+        self._update_people()
+        scene.forward()
+
+    # -- time ---------------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Simulation time."""
+        return self.scene.time_s
+
+    def _update_people(self) -> None:
+        t = self.scene.time_s
+        self.target.update(t)
+        for w in self.bystanders:
+            w.update(t)
+
+    def step(self, command: ArDroneCommand) -> tuple[NavdataSample | None, bool]:
+        """Advance one firmware step (1 / control_hz) under ``command``.
+
+        Returns
+        -------
+        navdata : NavdataSample or None
+            The sample arriving at the end of the step, if one is due.
+        frame_due : bool
+            Whether a camera frame is due now (call :meth:`frame`).
+        """
+        self.firmware.set_command(command)
+        n = self.params.drone.steps_per_control
+        for _ in range(n):
+            self.firmware.apply()
+            mujoco.mj_step(self.scene.model, self.scene.data)
+        self._update_people()
+        mujoco.mj_kinematics(self.scene.model, self.scene.data)
+        self._check_crash()
+        self._step += 1
+        st = self.firmware.state()
+        body_z = float(self.scene.data.xpos[self.firmware.body_id][2])
+        sample = self.navdata.observe(self.time_s, st.roll_rad, st.pitch_rad, st.yaw_rad,
+                                      body_z, np.array(st.velocity_world_mps))
+        return sample, (self._step % self.frame_every) == 0
+
+    def _check_crash(self) -> None:
+        d = self.scene.data
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if int(c.geom1) in self._drone_geoms or int(c.geom2) in self._drone_geoms:
+                self.crashed = True
+                return
+        st = self.firmware.state()
+        if abs(st.roll_rad) > math.radians(70) or abs(st.pitch_rad) > math.radians(70):
+            self.crashed = True
+
+    # -- truth --------------------------------------------------------------------------------
+    def drone_pose(self) -> Pose:
+        """``world_from_drone``."""
+        return self.scene.body_pose("ardrone")
+
+    def camera_pose(self) -> Pose:
+        """``world_from_camera`` of the front camera (OpenCV frame)."""
+        return self.scene.camera_pose("ardrone_front")
+
+    def target_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Target centre and velocity in the world."""
+        t = self.time_s
+        pos, vel = self.target.ground_state(t)
+        return (np.array([pos[0], pos[1], 0.5 * self.params.person.height_m]),
+                np.array([vel[0], vel[1], 0.0]))
+
+    def projected_box(self) -> tuple[BoundingBox | None, bool, NDArray[np.float64]]:
+        """The target's bounding cylinder projected by Eq. 3.13.
+
+        Returns the box clipped to the image (or None), whether the centre is in view, and the
+        centre in the camera frame.
+        """
+        k = self.camera.intrinsics
+        c_world, _ = self.target_state()
+        c_cam = self.camera_pose().inverse().apply(c_world)
+        if c_cam[2] <= 0.1:
+            return None, False, c_cam
+        u, v = k.project(c_cam[None, :])[0]
+        w = k.fx * self.params.person.width_m / c_cam[2]
+        h = k.fy * self.params.person.height_m / c_cam[2]
+        in_view = 0 <= u < k.width and 0 <= v < k.height
+        box = BoundingBox(u - w / 2, v - h / 2, w, h).clip(k.width, k.height)
+        return (box if box.area > 0 else None), bool(in_view), c_cam
+
+    def _ray_visibility(self) -> float:
+        """Fraction of rays from the camera to points on the target that reach it."""
+        m, d = self.scene.model, self.scene.data
+        cam = self.camera_pose().translation
+        c_world, _ = self.target_state()
+        h, w = self.params.person.height_m, self.params.person.width_m
+        fwd = c_world[:2] - cam[:2]
+        n = np.linalg.norm(fwd)
+        side = np.array([-fwd[1], fwd[0]]) / n if n > 1e-9 else np.array([0.0, 1.0])
+        groups = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)  # everything but the target (2)
+        geomid = np.zeros(1, dtype=np.int32)
+        hits = 0
+        points = [(dz, ds) for dz in (-0.35, -0.1, 0.15, 0.4) for ds in (-0.25, 0.0, 0.25)]
+        for dz, ds in points:
+            p = c_world + np.array([side[0] * ds * w, side[1] * ds * w, dz * h])
+            vec = p - cam
+            dist = float(np.linalg.norm(vec))
+            r = mujoco.mj_ray(m, d, cam, vec / dist, groups, 1, self.firmware.body_id, geomid)
+            if r < 0 or r >= dist - 0.05:
+                hits += 1
+        return hits / len(points)
+
+    def truth(self, labels: NDArray[np.int32] | None = None,
+              full_labels: NDArray[np.int32] | None = None) -> FrameTruth:
+        """Ground truth now; boxes from label images when given, else from projection."""
+        world_from_drone = self.drone_pose()
+        drone_from_world = world_from_drone.inverse()
+        c_world, v_world = self.target_state()
+        box_proj, in_view, _ = self.projected_box()
+        if labels is not None:
+            box = _mask_box(labels == self._target_label)
+            full = _mask_box(full_labels == self._target_label) if full_labels is not None \
+                else box
+            vis_px = int(np.sum(labels == self._target_label))
+            full_px = int(np.sum(full_labels == self._target_label)) if full_labels is not None \
+                else vis_px
+            visible = vis_px / full_px if full_px else 0.0
+        else:
+            visible = self._ray_visibility() if (in_view and box_proj is not None) else 0.0
+            box = box_proj if visible > 0 else None
+            full = box_proj
+        return FrameTruth(self.time_s, world_from_drone, self.camera_pose(), c_world, v_world,
+                          drone_from_world.apply(c_world), world_from_drone.rotation.T @ v_world,
+                          box, full, float(visible), in_view, self.crashed)
+
+    # -- frames -------------------------------------------------------------------------------
+    def frame(self, *, with_labels: bool = False) -> PursuitFrame:
+        """The camera frame due now: a rendered image (or the box sensor) and its truth."""
+        idx = self._frame
+        self._frame += 1
+        k = self.camera.intrinsics
+        if not self.render_mode:
+            tr = self.truth()
+            sensed = self.box_sensor.measure(tr.box, tr.visible_fraction, k.width, k.height)
+            return PursuitFrame(idx, self.time_s, None, sensed, tr)
+        assert self._renderer is not None
+        # one normal pass (colour + scene depth) and one pass of the target alone: the target's
+        # visible pixels are those where the scene's depth is the target's own
+        rgb_src, depth_src = self._renderer.render_rgb_depth("ardrone_front")
+        rgb = self._camera_effects(self.warp.rgb(rgb_src))
+        t_depth, t_labels, _ = self._renderer.render_depth_labels("ardrone_front",
+                                                                 geomgroups=(TARGET_GROUP,))
+        full_src = t_labels == self._target_label
+        visible_src = full_src & (np.abs(depth_src - t_depth) <= 0.01 + 0.002 * t_depth)
+        full = self.warp.nearest(full_src.astype(np.int32) * self._target_label)
+        vis = self.warp.nearest(visible_src.astype(np.int32) * self._target_label)
+        labels = None
+        if with_labels:
+            _, lab_src, _ = self._renderer.render_depth_labels("ardrone_front")
+            labels = self.warp.nearest(lab_src)
+        tr = self.truth(vis, full)
+        return PursuitFrame(idx, self.time_s, rgb, None, tr, labels)
+
+    def _camera_effects(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        s = self.params.camera_blur_sigma_px
+        if s > 0:
+            rgb = cv2.GaussianBlur(rgb, (0, 0), s)
+        if self._noise_bank:
+            n = self._noise_bank[int(self._noise_pick.integers(len(self._noise_bank)))]
+            rgb = np.clip(rgb.astype(np.int16) + n, 0, 255).astype(np.uint8)
+        return rgb
+
+    def chase_view(self, width: int = 480, height: int = 360) -> NDArray[np.uint8]:
+        """A third-person view from behind and above the drone."""
+        if self._chase is None or (self._chase.width, self._chase.height) != (width, height):
+            if self._chase is not None:
+                self._chase.close()
+            self._chase = Renderer(self.scene, width, height,
+                                   RenderOptions(shadows=self.params.shadows))
+        pd = self.drone_pose()
+        yaw = math.atan2(pd.rotation[1, 0], pd.rotation[0, 0])
+        fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+        eye = pd.translation - 3.0 * fwd + np.array([0, 0, 1.4])
+        look = pd.translation + 2.5 * fwd - np.array([0, 0, 0.4])
+        from sim.orbit_scene import look_at
+
+        self.scene.place_camera_rig("chase_rig", "chase", look_at(eye, look))
+        return self._chase.render_rgb("chase")
+
+    def close(self) -> None:
+        """Free the renderers."""
+        for r in (self._renderer, self._chase):
+            if r is not None:
+                r.close()
+        self._renderer = self._chase = None
+
+
+def _mask_box(mask: NDArray[np.bool_]) -> BoundingBox | None:
+    ys = np.nonzero(mask.any(axis=1))[0]
+    if ys.size == 0:
+        return None
+    xs = np.nonzero(mask.any(axis=0))[0]
+    return BoundingBox.from_xyxy(float(xs[0]), float(ys[0]), float(xs[-1] + 1),
+                                 float(ys[-1] + 1))
+

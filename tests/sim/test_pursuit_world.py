@@ -1,0 +1,83 @@
+import numpy as np
+import pytest
+
+from sim.ardrone import ArDroneCommand
+from sim.flight import fly
+from sim.pursuers import FollowerParams, ScriptedFollower
+from sim.pursuit_world import PathParams, PursuitWorldParams, build_pursuit_world
+from sim.sensors import ARDRONE2_CAMERA, SIM_CAMERA
+
+
+@pytest.mark.parametrize("scene", ["park", "room", "corridor"])
+def test_scene_compiles_steps_without_warnings_and_is_named(scene):
+    w = build_pursuit_world(PursuitWorldParams(scene=scene, bystanders=1, occluders=2),
+                            np.random.SeedSequence(1), render=False)
+    for _ in range(400):
+        w.step(ArDroneCommand())
+    assert w.scene.warnings() == {} and not w.crashed
+    m = w.scene.model
+    import mujoco
+
+    for i in range(m.ngeom):
+        assert mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i)
+
+
+def test_rendered_truth_box_matches_projection_and_is_deterministic():
+    def one(seed):
+        w = build_pursuit_world(PursuitWorldParams(scene="park"), np.random.SeedSequence(seed))
+        try:
+            while not w.step(ArDroneCommand())[1]:
+                pass
+            return w.frame(with_labels=True), w.projected_box()[0]
+        finally:
+            w.close()
+
+    fr, proj = one(2)
+    again, _ = one(2)
+    assert np.array_equal(fr.rgb, again.rgb) and fr.truth.box == again.truth.box
+    assert fr.rgb.shape == (480, 640, 3) and fr.labels.shape == (480, 640)
+    box = fr.truth.box
+    # the rendered person (1.75 m tall, 0.5 m wide) fills the Eq. 3.13 cylinder box
+    assert abs(box.h - proj.h) / proj.h < 0.06 and abs(box.center[0] - proj.center[0]) < 4
+    assert fr.truth.visible_fraction > 0.99 and fr.truth.in_view
+    assert fr.truth.target_drone_m[0] == pytest.approx(4.0, abs=0.1)
+
+
+def test_occluder_hides_target():
+    params = PursuitWorldParams(scene="room", path=PathParams(kind="straight", length_m=20),
+                                occluders=3, occluder_offset_m=1.5, occluder_spacing_m=5.0)
+    w = build_pursuit_world(params, np.random.SeedSequence(3), render=True)
+    f = ScriptedFollower(FollowerParams(lateral_offset_m=3.0, distance_m=3.5), params.drone,
+                         np.random.default_rng(0), params.drone.control_hz)
+    log = fly(w, f, 12.0)
+    w.close()
+    vis = np.array([fr.truth.visible_fraction for fr in log.frames])
+    assert log.crashed_at_s is None
+    assert vis.min() < 0.3 and vis.max() > 0.95  # hidden at times, fully seen at others
+
+
+def test_ardrone2_camera_frames():
+    w = build_pursuit_world(PursuitWorldParams(camera=ARDRONE2_CAMERA), np.random.SeedSequence(1))
+    try:
+        while not w.step(ArDroneCommand())[1]:
+            pass
+        fr = w.frame()
+    finally:
+        w.close()
+    assert fr.rgb.shape == (360, 640, 3) and fr.truth.box is not None
+    assert w.frame_every == 11 and SIM_CAMERA.fps == 20
+
+
+def test_box_mode_is_fast_path_and_seeded():
+    def run(seed):
+        p = PursuitWorldParams()
+        w = build_pursuit_world(p, np.random.SeedSequence(seed), render=False)
+        f = ScriptedFollower(FollowerParams(), p.drone, np.random.default_rng(seed), 200.0)
+        log = fly(w, f, 3.0)
+        return [fr.sensor_box for fr in log.frames], log.navdata
+
+    a, na = run(5)
+    b, nb = run(5)
+    c, _ = run(6)
+    assert a == b and [s.as_array().tolist() for s in na] == [s.as_array().tolist() for s in nb]
+    assert a != c and len(a) == 60 and len(na) == 600
