@@ -250,6 +250,7 @@ class ArDroneFirmware:
         r_inertia = r_inertia.reshape(3, 3)
         #: body-frame inertia tensor (MuJoCo stores principal moments and their axes)
         self._inertia = r_inertia @ np.diag(m.body_inertia[self.body_id]) @ r_inertia.T
+        self._inertia_list = self._inertia.ravel().tolist()
         act = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{name}_{k}")
                for k in ("thrust", "mx", "my", "mz")]
         if min(act) < 0:
@@ -268,11 +269,12 @@ class ArDroneFirmware:
     def state(self) -> FirmwareState:
         """True attitude, body rates and world velocity of the vehicle."""
         d = self.scene.data  # type: ignore[attr-defined]
-        r = d.xmat[self.body_id].reshape(3, 3)
-        roll, pitch, yaw = euler_zyx_from_matrix(r)
-        w_body = d.qvel[self._vadr + 3: self._vadr + 6]
-        v = d.qvel[self._vadr: self._vadr + 3]
-        return FirmwareState(roll, pitch, yaw, tuple(map(float, w_body)), tuple(map(float, v)))
+        r = d.xmat[self.body_id].tolist()  # row-major 3x3
+        roll = math.atan2(r[7], r[8])
+        pitch = math.asin(max(-1.0, min(1.0, -r[6])))
+        yaw = math.atan2(r[3], r[0])
+        q = d.qvel[self._vadr: self._vadr + 6].tolist()
+        return FirmwareState(roll, pitch, yaw, (q[3], q[4], q[5]), (q[0], q[1], q[2]))
 
     def references(self, st: FirmwareState) -> tuple[float, float, float, float]:
         """(roll_ref, pitch_ref, yaw_rate_ref, vz_ref) the firmware tracks for the command."""
@@ -283,8 +285,8 @@ class ArDroneFirmware:
             vy_h = -sy * st.velocity_world_mps[0] + cy * st.velocity_world_mps[1]
             k = p.hover_velocity_gain_rad_per_mps
             lim = p.euler_angle_max_rad
-            pitch_ref = float(np.clip(-k * vx_h, -lim, lim))
-            roll_ref = float(np.clip(k * vy_h, -lim, lim))  # moving left: tilt right (roll +)
+            pitch_ref = max(-lim, min(lim, -k * vx_h))
+            roll_ref = max(-lim, min(lim, k * vy_h))  # moving left: tilt right (roll +)
             return roll_ref, pitch_ref, 0.0, 0.0
         return (-c.roll * p.euler_angle_max_rad, c.pitch * p.euler_angle_max_rad,
                 c.yaw_rate * p.control_yaw_rad_s, c.vz * p.control_vz_max_mps)
@@ -296,17 +298,20 @@ class ArDroneFirmware:
         st = self.state()
         roll_ref, pitch_ref, yaw_rate_ref, vz_ref = self.references(st)
         lim = p.max_tilt_rad
-        roll_ref, pitch_ref = float(np.clip(roll_ref, -lim, lim)), float(np.clip(pitch_ref, -lim,
-                                                                                 lim))
+        roll_ref, pitch_ref = max(-lim, min(lim, roll_ref)), max(-lim, min(lim, pitch_ref))
         wx, wy, wz = st.body_rates_rad_s
         k = p.rate_gain_per_s
         # attitude: body-rate set-points from the angle errors, then a fast rate loop; yaw rate
         # as a first-order loop; gyroscopic terms compensated
-        w = np.array([wx, wy, wz])
-        alpha = np.array([k * ((roll_ref - st.roll_rad) / p.tau_tilt_s - wx),
-                          k * ((pitch_ref - st.pitch_rad) / p.tau_tilt_s - wy),
-                          (yaw_rate_ref - wz) / p.tau_yaw_rate_s])
-        mx, my, mz = self._inertia @ alpha + np.cross(w, self._inertia @ w)
+        ax = k * ((roll_ref - st.roll_rad) / p.tau_tilt_s - wx)
+        ay = k * ((pitch_ref - st.pitch_rad) / p.tau_tilt_s - wy)
+        az = (yaw_rate_ref - wz) / p.tau_yaw_rate_s
+        i = self._inertia_list  # plain floats: this runs at the physics rate
+        iw = (i[0] * wx + i[1] * wy + i[2] * wz, i[3] * wx + i[4] * wy + i[5] * wz,
+              i[6] * wx + i[7] * wy + i[8] * wz)
+        mx = i[0] * ax + i[1] * ay + i[2] * az + (wy * iw[2] - wz * iw[1])
+        my = i[3] * ax + i[4] * ay + i[5] * az + (wz * iw[0] - wx * iw[2])
+        mz = i[6] * ax + i[7] * ay + i[8] * az + (wx * iw[1] - wy * iw[0])
         vz = st.velocity_world_mps[2]
         tilt_cos = max(0.3, math.cos(st.roll_rad) * math.cos(st.pitch_rad))
         thrust = self._mass * (self._gravity + (vz_ref - vz) / p.tau_vz_s) / tilt_cos

@@ -29,17 +29,17 @@ def fly(world: PursuitWorld, pursuer: object, duration_s: float, *,
         stop_on_crash: bool = True) -> FlightLog:
     """Fly for ``duration_s``; frames are handed to ``on_frame`` then kept without their image.
 
-    ``pursuer.command(t, world_from_drone, drone_velocity, target_world, target_velocity)``
-    gives the command of each firmware step.
+    ``pursuer.command(t, drone_position, drone_yaw, drone_velocity, target_world,
+    target_velocity)`` gives the command of each firmware step (all true values).
     """
     log = FlightLog()
     steps = round(duration_s * world.params.drone.control_hz)
     report_every = max(1, steps // 100)
     for k in range(steps):
-        st = world.firmware.state()
-        p_t, v_t = world.target_state()
-        cmd = pursuer.command(world.time_s, world.drone_pose(),  # type: ignore[attr-defined]
-                              st.velocity_world_mps, p_t, v_t)
+        st = world.last_state
+        p_t, v_t = world.target_state_fast()
+        cmd = pursuer.command(world.time_s, world.drone_position(),  # type: ignore[attr-defined]
+                              st.yaw_rad, st.velocity_world_mps, p_t, v_t)
         sample, frame_due = world.step(cmd)
         log.commands.append(cmd)
         if sample is not None:

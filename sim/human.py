@@ -13,6 +13,7 @@ the ``h0`` and ``w0`` of Eq. 3.13.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -182,6 +183,10 @@ class WalkPath:
         object.__setattr__(self, "pauses_s", pa)
         object.__setattr__(self, "_arrive", arrive)
         object.__setattr__(self, "_leave", leave)
+        # plain-float copies for the 200 Hz queries
+        unit = np.diff(w, axis=0) / np.maximum(seg, 1e-12)[:, None]
+        object.__setattr__(self, "_fast", (w.tolist(), arrive.tolist(), leave.tolist(),
+                                           (unit * sp[:, None]).tolist()))
 
     @property
     def duration_s(self) -> float:
@@ -190,18 +195,22 @@ class WalkPath:
 
     def state(self, t_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Ground position and velocity (world x, y) at time ``t_s``."""
-        w, arrive, leave = self.waypoints_m, self._arrive, self._leave  # type: ignore[attr-defined]
-        i = int(np.searchsorted(leave, t_s, side="right")) - 1
+        (x, y), (vx, vy) = self.state_fast(t_s)
+        return np.array([x, y]), np.array([vx, vy])
+
+    def state_fast(self, t_s: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """:meth:`state` as plain floats."""
+        w, arrive, leave, vel = self._fast  # type: ignore[attr-defined]
+        i = bisect.bisect_right(leave, t_s) - 1
         if i < 0:
-            return w[0].copy(), np.zeros(2)
+            return (w[0][0], w[0][1]), (0.0, 0.0)
         if i >= len(w) - 1:
-            return w[-1].copy(), np.zeros(2)
+            return (w[-1][0], w[-1][1]), (0.0, 0.0)
         if t_s >= arrive[i + 1]:  # pausing at waypoint i + 1
-            return w[i + 1].copy(), np.zeros(2)
-        d = w[i + 1] - w[i]
-        u = d / np.linalg.norm(d)
-        v = u * self.speeds_mps[i]
-        return w[i] + v * (t_s - leave[i]), v
+            return (w[i + 1][0], w[i + 1][1]), (0.0, 0.0)
+        vx, vy = vel[i]
+        dt = t_s - leave[i]
+        return (w[i][0] + vx * dt, w[i][1] + vy * dt), (vx, vy)
 
 
 PathKind = Literal["straight", "zigzag", "random", "stop_and_go", "loop"]

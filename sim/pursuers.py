@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,21 +72,26 @@ class FollowerParams:
 class HoverOnly:
     """Sends the hover command (all zeros) at every step."""
 
-    def command(self, t_s: float, world_from_drone: object, drone_velocity: object,
-                target_world: object, target_velocity: object) -> ArDroneCommand:
+    def command(self, t_s: float, drone_position: Sequence[float], drone_yaw_rad: float,
+                drone_velocity: Sequence[float], target_world: Sequence[float],
+                target_velocity: Sequence[float]) -> ArDroneCommand:
         """Always hover."""
         return ArDroneCommand()
 
 
 class ScriptedFollower:
-    """Follows the target from the truth, like a careful (or sloppy) human operator."""
+    """Follows the target from the truth, like a careful (or sloppy) human operator.
+
+    :meth:`command` takes the drone's position, yaw and world velocity and the target's world
+    position and velocity (all true, plain sequences: it runs at the 200 Hz firmware rate).
+    """
 
     def __init__(self, params: FollowerParams, drone: ArDroneParams,
                  rng: np.random.Generator, control_hz: float) -> None:
         self.p, self.drone, self.rng = params, drone, rng
         self.dt = 1.0 / control_hz
-        self._delay = deque(maxlen=max(1, round(params.reaction_delay_s * control_hz) + 1))
-        self._noise = np.zeros(4)
+        self._delay: deque = deque(maxlen=max(1, round(params.reaction_delay_s * control_hz) + 1))
+        self._noise = [0.0, 0.0, 0.0, 0.0]
         self._target_heading: float | None = None
 
     def _look_away(self, t_s: float) -> float:
@@ -97,53 +103,54 @@ class ScriptedFollower:
             return p.look_away_rad if k % 2 else -p.look_away_rad
         return 0.0
 
-    def command(self, t_s: float, world_from_drone: object, drone_velocity: np.ndarray,
-                target_world: np.ndarray, target_velocity: np.ndarray) -> ArDroneCommand:
+    def command(self, t_s: float, drone_position: Sequence[float], drone_yaw_rad: float,
+                drone_velocity: Sequence[float], target_world: Sequence[float],
+                target_velocity: Sequence[float]) -> ArDroneCommand:
         """The command for this step, from (delayed) truth."""
-        self._delay.append((world_from_drone, np.array(drone_velocity), np.array(target_world),
-                            np.array(target_velocity)))
-        pose, v_d, p_t, v_t = self._delay[0]
+        self._delay.append((tuple(drone_position), float(drone_yaw_rad), tuple(drone_velocity),
+                            tuple(target_world), tuple(target_velocity)))
+        pos, yaw, v_d, p_t, v_t = self._delay[0]
         p, dr = self.p, self.drone
-        r = pose.rotation  # type: ignore[attr-defined]
-        yaw = math.atan2(r[1, 0], r[0, 0])
         c, s = math.cos(yaw), math.sin(yaw)
-        rel = p_t[:2] - pose.translation[:2]  # type: ignore[attr-defined]
-        rx, ry = c * rel[0] + s * rel[1], -s * rel[0] + c * rel[1]
-        if np.hypot(v_t[0], v_t[1]) > 0.2 or self._target_heading is None:
-            self._target_heading = (math.atan2(v_t[1], v_t[0]) if np.hypot(v_t[0], v_t[1]) > 0.2
-                                    else math.atan2(rel[1], rel[0]))
+        relx, rely = p_t[0] - pos[0], p_t[1] - pos[1]
+        rx, ry = c * relx + s * rely, -s * relx + c * rely
+        speed_t = math.hypot(v_t[0], v_t[1])
+        if speed_t > 0.2:
+            self._target_heading = math.atan2(v_t[1], v_t[0])
+        elif self._target_heading is None:
+            self._target_heading = math.atan2(rely, relx)
         h = self._target_heading
-        station = (p_t[:2] - p.distance_m * np.array([math.cos(h), math.sin(h)])
-                   + p.lateral_offset_m * np.array([math.sin(h), -math.cos(h)]))
-        err = station - pose.translation[:2]  # type: ignore[attr-defined]
-        v_des_w = v_t[:2] + p.distance_gain_per_s * err
-        dist = float(np.hypot(rel[0], rel[1]))
+        ch, sh = math.cos(h), math.sin(h)
+        stx = p_t[0] - p.distance_m * ch + p.lateral_offset_m * sh
+        sty = p_t[1] - p.distance_m * sh - p.lateral_offset_m * ch
+        vwx = v_t[0] + p.distance_gain_per_s * (stx - pos[0])
+        vwy = v_t[1] + p.distance_gain_per_s * (sty - pos[1])
+        dist = math.hypot(relx, rely)
         # the vehicle needs about 1.7 s to change speed: look ahead that far
-        ahead = rel + 1.7 * (v_t[:2] - np.asarray(v_d[:2]))
-        if 1e-6 < dist and (dist < p.min_distance_m
-                            or float(np.hypot(*ahead)) < p.min_distance_m):  # back away
-            v_des_w = v_t[:2] - 2.0 * (p.min_distance_m - dist + 0.5) * rel / dist
+        ahx, ahy = relx + 1.7 * (v_t[0] - v_d[0]), rely + 1.7 * (v_t[1] - v_d[1])
+        if dist > 1e-6 and (dist < p.min_distance_m or math.hypot(ahx, ahy) < p.min_distance_m):
+            push = 2.0 * (p.min_distance_m - dist + 0.5) / dist  # back away from the person
+            vwx, vwy = v_t[0] - push * relx, v_t[1] - push * rely
         vdx, vdy = c * v_d[0] + s * v_d[1], -s * v_d[0] + c * v_d[1]
         bearing = math.atan2(ry, rx) + self._look_away(t_s)
         yaw_cmd = p.yaw_gain_per_s * bearing / dr.control_yaw_rad_s
-        v_des_x = c * v_des_w[0] + s * v_des_w[1]
-        v_des_y = -s * v_des_w[0] + c * v_des_w[1]
+        v_des_x, v_des_y = c * vwx + s * vwy, -s * vwx + c * vwy
         g = 9.81
 
         def tilt(v_des: float, v: float) -> float:
             return math.atan(dr.drag_per_s * v_des / g) + p.velocity_gain_rad_per_mps * (v_des - v)
 
-        pitch_cmd = tilt(v_des_x, vdx) / dr.euler_angle_max_rad
-        roll_cmd = tilt(v_des_y, vdy) / dr.euler_angle_max_rad  # left + moves left
-        alt = float(pose.translation[2])  # type: ignore[attr-defined]
-        vz_cmd = 1.5 * (p.altitude_m - alt) / dr.control_vz_max_mps
-        cmd = np.array([roll_cmd, pitch_cmd, yaw_cmd, vz_cmd])
+        cmd = [tilt(v_des_y, vdy) / dr.euler_angle_max_rad,  # roll: left + moves left
+               tilt(v_des_x, vdx) / dr.euler_angle_max_rad,
+               yaw_cmd, 1.5 * (p.altitude_m - pos[2]) / dr.control_vz_max_mps]
         if p.sloppiness > 0:
             # Ornstein-Uhlenbeck noise with a 1 s correlation time
             a = math.exp(-self.dt / 1.0)
-            self._noise = a * self._noise + math.sqrt(1 - a * a) * self.rng.normal(0, 1, 4)
-            cmd = cmd + p.sloppiness * 0.3 * self._noise
-        cmd = np.clip(cmd, -1, 1)
-        if np.all(cmd == 0):
+            z = self.rng.standard_normal(4).tolist()
+            b = math.sqrt(1 - a * a)
+            self._noise = [a * n + b * zi for n, zi in zip(self._noise, z)]
+            cmd = [ci + p.sloppiness * 0.3 * n for ci, n in zip(cmd, self._noise)]
+        cmd = [max(-1.0, min(1.0, ci)) for ci in cmd]
+        if all(ci == 0 for ci in cmd):
             cmd[3] = 1e-6  # an exact zero command would switch the firmware to hover
-        return ArDroneCommand.from_array(cmd)
+        return ArDroneCommand(*cmd)

@@ -498,13 +498,14 @@ class PursuitWorld:
         k = params.camera
         self._noise_bank = [np.round(camera_rng.normal(0, params.camera_noise_sigma,
                                                        (k.height, k.width, 3))).astype(np.int16)
-                            for _ in range(8 if params.camera_noise_sigma > 0 else 0)]
+                            for _ in range(8 if params.camera_noise_sigma > 0 and render else 0)]
         self._noise_pick = camera_rng
         if render:
             self._renderer = Renderer(scene, warp.source_width, warp.source_height,
                                       RenderOptions(shadows=params.shadows))
         self._update_people()
         scene.forward()
+        self.last_state = self.firmware.state()
 
     # -- time ---------------------------------------------------------------------------------
     @property
@@ -533,15 +534,18 @@ class PursuitWorld:
         for _ in range(n):
             self.firmware.apply()
             mujoco.mj_step(self.scene.model, self.scene.data)
-        self._update_people()
-        mujoco.mj_kinematics(self.scene.model, self.scene.data)
         self._check_crash()
         self._step += 1
-        st = self.firmware.state()
+        st = self.last_state = self.firmware.state()
         body_z = float(self.scene.data.xpos[self.firmware.body_id][2])
         sample = self.navdata.observe(self.time_s, st.roll_rad, st.pitch_rad, st.yaw_rad,
-                                      body_z, np.array(st.velocity_world_mps))
-        return sample, (self._step % self.frame_every) == 0
+                                      body_z, st.velocity_world_mps)
+        due = (self._step % self.frame_every) == 0
+        if due:
+            # people have no contacts: they are posed only when someone looks at them
+            self._update_people()
+            mujoco.mj_kinematics(self.scene.model, self.scene.data)
+        return sample, due
 
     def _check_crash(self) -> None:
         d = self.scene.data
@@ -550,8 +554,8 @@ class PursuitWorld:
             if int(c.geom1) in self._drone_geoms or int(c.geom2) in self._drone_geoms:
                 self.crashed = True
                 return
-        st = self.firmware.state()
-        if abs(st.roll_rad) > math.radians(70) or abs(st.pitch_rad) > math.radians(70):
+        r = self.scene.data.xmat[self.firmware.body_id]
+        if r[8] < 0.34:  # tilted more than 70 degrees
             self.crashed = True
 
     # -- truth --------------------------------------------------------------------------------
@@ -562,6 +566,16 @@ class PursuitWorld:
     def camera_pose(self) -> Pose:
         """``world_from_camera`` of the front camera (OpenCV frame)."""
         return self.scene.camera_pose("ardrone_front")
+
+    def drone_position(self) -> tuple[float, float, float]:
+        """World position of the drone, plain floats."""
+        x, y, z = self.scene.data.xpos[self.firmware.body_id].tolist()
+        return (x, y, z)
+
+    def target_state_fast(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """Target centre and velocity in the world, plain floats (for 200 Hz loops)."""
+        (x, y), (vx, vy) = self.path.state_fast(self.time_s)
+        return (x, y, 0.5 * self.params.person.height_m), (vx, vy, 0.0)
 
     def target_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Target centre and velocity in the world."""

@@ -110,12 +110,24 @@ class NavdataSensor:
         self.rng = rng
         self._k = 0
         self._buf: deque[_TruthState] = deque()
-        self._bias = np.zeros(2)
+        self._bias = [0.0, 0.0]
         self._yaw_drift = 0.0
         self._last_t: float | None = None
+        self._normals: list[float] = []
+        self._ni = 0
+
+    def _draw(self, n: int) -> list[float]:
+        """N standard normals, drawn from the generator in blocks (same stream, fewer calls)."""
+        if self._ni + n > len(self._normals):
+            self._normals = self._normals[self._ni:] + self.rng.standard_normal(4096).tolist()
+            self._ni = 0
+        out = self._normals[self._ni:self._ni + n]
+        self._ni += n
+        return out
 
     def observe(self, t_s: float, roll: float, pitch: float, yaw: float, altitude_m: float,
-                v_world: NDArray[np.float64]) -> NavdataSample | None:
+                v_world: tuple[float, float, float] | NDArray[np.float64]
+                ) -> NavdataSample | None:
         """Feed the true state at ``t_s``; returns the sample arriving now, if any."""
         p = self.params
         self._buf.append(_TruthState(t_s, roll, pitch, yaw, altitude_m,
@@ -124,8 +136,10 @@ class NavdataSensor:
         self._last_t = t_s
         if dt > 0:
             sq = math.sqrt(dt)
-            self._bias += self.rng.normal(0, p.velocity_bias_walk_mps_per_sqrt_s * sq, 2)
-            self._yaw_drift += float(self.rng.normal(0, p.yaw_drift_rad_per_sqrt_s * sq))
+            z = self._draw(3)
+            self._bias[0] += p.velocity_bias_walk_mps_per_sqrt_s * sq * z[0]
+            self._bias[1] += p.velocity_bias_walk_mps_per_sqrt_s * sq * z[1]
+            self._yaw_drift += p.yaw_drift_rad_per_sqrt_s * sq * z[2]
         while len(self._buf) > 1 and self._buf[1].t_s <= t_s - p.latency_s + 1e-9:
             self._buf.popleft()
         self._k += 1
@@ -138,7 +152,7 @@ class NavdataSensor:
         vz = s.v_world[2]
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         sigma = p.odometry_noise_level * speed + p.velocity_noise_floor_mps
-        n = self.rng.normal(0, 1, 7)
+        n = self._draw(7)
         yaw_m = s.yaw + self._yaw_drift + p.attitude_noise_rad * n[2]
         yaw_m = (yaw_m + math.pi) % (2 * math.pi) - math.pi
         return NavdataSample(

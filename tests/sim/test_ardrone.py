@@ -18,7 +18,8 @@ from sim.errors import SceneError
 from sim.scene import SceneBuilder
 
 
-def make(params=ArDroneParams()):
+def make(params=None):
+    params = params or ArDroneParams()
     b = SceneBuilder("drone_test", labels=["floor", "drone"])
     b.add_geom(b.world, name="floor", label="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
                size=[100, 100, 0.1])
