@@ -694,7 +694,8 @@ class PursuitWorld:
         pd = self.drone_pose()
         yaw = math.atan2(pd.rotation[1, 0], pd.rotation[0, 0])
         fwd = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-        eye = pd.translation - 3.0 * fwd + np.array([0, 0, 1.4])
+        up = 1.4 if self.params.scene == "park" else 0.45  # stay under the ceiling indoors
+        eye = pd.translation - 3.0 * fwd + np.array([0, 0, up])
         look = pd.translation + 2.5 * fwd - np.array([0, 0, 0.4])
         from sim.orbit_scene import look_at
 
