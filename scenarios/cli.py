@@ -19,7 +19,7 @@ from algorithms.errors import TestbedError
 __all__ = ["DEMO_SCENARIO", "main"]
 
 #: The scenario ``testbed demo`` runs.
-DEMO_SCENARIO = "rgbd-orbit"
+DEMO_SCENARIO = "pursuit-demo"
 
 
 def _progress_bar() -> tuple[object, object]:
@@ -92,6 +92,36 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return _run(DEMO_SCENARIO, args.seed, [], args.out)
 
 
+def _cmd_pursue(args: argparse.Namespace) -> int:
+    from algorithms.types import CameraIntrinsics
+    from scenarios.pursue import parse_box, pursue
+
+    intr = None
+    if args.intrinsics:
+        v = [float(x) for x in args.intrinsics.split(",")]
+        if len(v) != 4:
+            raise TestbedError("--intrinsics: expected fx,fy,cx,cy")
+        from recordings.video import VideoReader
+
+        try:
+            r = VideoReader(args.source)
+            w, h = r.width, r.height
+            r.close()
+        except TestbedError:
+            w, h = round(2 * v[2] + 1), round(2 * v[3] + 1)
+        intr = CameraIntrinsics(w, h, *v)
+    out = args.out or "runs/pursue"
+    m = pursue(args.source, init=parse_box(args.init) if args.init else None,
+               navdata=args.navdata, mavlink=args.mavlink, intrinsics=intr, out_dir=out,
+               fps=args.fps, navdata_offset_s=args.navdata_offset,
+               compare_opencv=not args.no_opencv)
+    otb = m.get("otb")
+    summary = (f"success AUC {otb['success_auc']:.3f}, precision@20px {otb['precision_20px']:.3f}"
+               if otb else f"tracked {100 * m['tracker']['tracked_fraction']:.1f} % of frames")
+    print(f"pursue: {m['source']['frames']} frames, {summary}; results in {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and documentation)."""
     p = argparse.ArgumentParser(prog="testbed", description="Simulation-first testbed for "
@@ -111,6 +141,21 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a configuration value (repeatable)")
     s.add_argument("--out", help="run folder (default runs/NAME/seed-N)")
     s.set_defaults(func=_cmd_run)
+    s = sub.add_parser("pursue", help="track a person in a video or OTB sequence (and localise "
+                       "it with odometry)")
+    s.add_argument("source", help="video file, OTB folder (img/ + groundtruth_rect.txt) or "
+                   "image folder")
+    s.add_argument("--init", help="initial box x,y,w,h (default: the first ground-truth box)")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--navdata", help="navdata CSV (testbed format)")
+    g.add_argument("--mavlink", help="MAVLink .tlog")
+    s.add_argument("--intrinsics", help="fx,fy,cx,cy (default: camera.txt beside the video)")
+    s.add_argument("--navdata-offset", type=float, default=0.0,
+                   help="seconds added to navdata time stamps")
+    s.add_argument("--fps", type=float, default=30.0, help="frame rate of image folders")
+    s.add_argument("--no-opencv", action="store_true", help="skip OpenCV's trackers")
+    s.add_argument("--out", help="output folder (default runs/pursue)")
+    s.set_defaults(func=_cmd_pursue)
     s = sub.add_parser("demo", help=f"run the default scenario ({DEMO_SCENARIO})")
     s.add_argument("--seed", type=int)
     s.add_argument("--out")

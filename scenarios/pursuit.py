@@ -16,6 +16,7 @@ from typing import Literal
 
 import numpy as np
 
+from algorithms.tracking.camshift import TrackerParams
 from algorithms.types import navdata_array
 from recordings.mavlink import DEFAULT_START_UNIX_S, read_mavlink_navdata
 from recordings.navdata_csv import read_navdata_csv
@@ -50,6 +51,7 @@ class NavdataConfig:
     """Navdata noise (see :class:`sim.sensors.NavdataNoiseParams`)."""
 
     odometry_noise_level: float = 0.0
+    velocity_noise_correlation_s: float = 0.5
     latency_s: float = 0.04
     velocity_bias_walk_mps_per_sqrt_s: float = 0.005
     yaw_drift_rad_per_sqrt_s: float = 0.002
@@ -90,6 +92,14 @@ class PursuitConfig:
         Box-sensor noise, the lambda of Eq. 3.20.
     sample_frames : int
         Frames drawn with their truth box in ``frames.png``.
+    evaluate : bool
+        Run the algorithms: the CAMSHIFT tracker on the rendered frames (initialised from the
+        truth box of the first frame where the target is fully visible, as a user would draw
+        it), and the joint EKF and both baselines on its boxes (box mode: on the sensor's).
+    tracker : TrackerParams
+    ekf_params : str
+        Parameter file of the filters; ``default`` is the fitted file shipped in
+        ``scenarios/params/joint_ekf.yaml``.
     """
 
     mode: Literal["rendered", "box"] = "rendered"
@@ -102,6 +112,9 @@ class PursuitConfig:
     record: bool = True
     box_noise_lambda: float = 0.1
     sample_frames: int = 4
+    evaluate: bool = True
+    tracker: TrackerParams = field(default_factory=TrackerParams)
+    ekf_params: str = "default"
 
     def __post_init__(self) -> None:
         if not self.duration_s > 0:
@@ -131,6 +144,7 @@ def world_params(config: PursuitConfig) -> object:
         camera=SIM_CAMERA if config.camera == "sim" else ARDRONE2_CAMERA,
         navdata=NavdataNoiseParams(
             odometry_noise_level=config.navdata.odometry_noise_level,
+            velocity_noise_correlation_s=config.navdata.velocity_noise_correlation_s,
             latency_s=config.navdata.latency_s,
             velocity_bias_walk_mps_per_sqrt_s=config.navdata.velocity_bias_walk_mps_per_sqrt_s,
             yaw_drift_rad_per_sqrt_s=config.navdata.yaw_drift_rad_per_sqrt_s),
@@ -177,12 +191,22 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     n_frames = round(config.duration_s * params.camera.fps)
     picks = set(np.linspace(0, n_frames - 1, max(1, config.sample_frames)).astype(int).tolist())
     samples: list = []
+    from scenarios.pursuit_eval import TrackedFlight
+
+    tracked = TrackedFlight(config.tracker)
+    do_track = config.evaluate and config.mode == "rendered"
 
     def on_frame(fr: object) -> None:
         if recorder:
             recorder.add_frame(fr)  # type: ignore[arg-type]
+        box = None
+        if do_track:
+            t = fr.truth  # type: ignore[attr-defined]
+            init = t.box if (t.box is not None and t.visible_fraction >= 0.9) else None
+            r = tracked.add(fr.t_s, fr.rgb, init)  # type: ignore[attr-defined]
+            box = r.box if r is not None else (init if tracked.tracker is not None else None)
         if fr.index in picks and fr.rgb is not None:  # type: ignore[attr-defined]
-            samples.append(fr)
+            samples.append((fr, box))
 
     chase = None
     try:
@@ -195,12 +219,19 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     finally:
         world.close()
     metrics = _world_metrics(config, params, world, log)
+    loc_run = None
+    if config.evaluate:
+        t2 = time.perf_counter()
+        loc_run = _evaluate(config, params, log, tracked if do_track else None, metrics, ctx)
+        ctx.timings["evaluation_s"] = time.perf_counter() - t2
     if recorder:
         t1 = time.perf_counter()
         recorder.close()
         metrics["recording"] = _read_back(ctx.out_dir / "recording", log, config)
         ctx.timings["recording_s"] = time.perf_counter() - t1
     plots = [_plot_trajectory(ctx, log, world), _plot_visibility(ctx, log)]
+    if loc_run is not None:
+        plots.append(_plot_robot_frame(ctx, log, loc_run))
     if samples:
         plots.append(_plot_frames(ctx, samples, chase))
     hidden = metrics["target"]
@@ -214,10 +245,97 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
         f"target {hidden['longest_gap_s']:.2f} s.",
         f"- Crashed: {log.crashed_at_s is not None}.",
     ])
+    if "localization" in metrics:
+        lm = metrics["localization"]["rmse_measured_frames_m"]
+        report += "\n\n## Localization (target in the robot frame)\n\n" + "\n".join(
+            f"- {m}: RMSE {v:.3f} m" for m, v in lm.items())
+    if "tracker" in metrics:
+        e = metrics["tracker"]["experiment_iv"]
+        report += ("\n\n## Tracker (Experiment IV)\n\n"
+                   f"- {100 * e['correct_fraction']:.1f} % of {e['present_frames']} target-present "
+                   f"frames tracked correctly (IoU >= 0.5); false boxes on "
+                   f"{100 * e['false_box_fraction']:.1f} % of {e['absent_frames']} target-absent "
+                   "frames (dissertation: 95.6 % and 4.4 %).\n"
+                   f"- {metrics['tracker']['definitions']}.")
     passed = None
     if "recording" in metrics:
         passed = bool(metrics["recording"]["consistent"]) and log.crashed_at_s is None
     return RunOutcome(metrics, report, plots, passed)
+
+
+def _evaluate(config: PursuitConfig, params: object, log: object, tracked: object,
+              metrics: dict, ctx: RunContext) -> object:
+    """Tracker scores (rendered mode) and localization RMSE; writes ``track.csv``."""
+    from scenarios.pursuit_eval import (
+        load_ekf_params,
+        localization,
+        localization_metrics,
+        tracker_metrics,
+    )
+
+    frames = log.frames  # type: ignore[attr-defined]
+    truth_boxes = [f.truth.box for f in frames]
+    vis = [f.truth.visible_fraction for f in frames]
+    if tracked is not None:
+        boxes = tracked.boxes  # type: ignore[attr-defined]
+        metrics["tracker"] = tracker_metrics(tracked, truth_boxes, vis)  # type: ignore[arg-type]
+        _write_track_csv(ctx.out_dir / "track.csv", frames, tracked)
+    else:
+        boxes = [f.sensor_box for f in frames]
+    joint, sensor = load_ekf_params(config.ekf_params)
+    run = localization(log.navdata, [f.t_s for f in frames], boxes,  # type: ignore[attr-defined]
+                       params.camera.intrinsics, joint, sensor,  # type: ignore[attr-defined]
+                       params.drone.camera_pos_m)  # type: ignore[attr-defined]
+    truth = np.array([f.truth.target_drone_m for f in frames]) if frames else np.zeros((0, 3))
+    metrics["localization"] = localization_metrics(run, truth)
+    return run
+
+
+def _write_track_csv(path: object, frames: list, tracked: object) -> None:
+    import csv
+
+    from recordings.atomic import atomic_path
+
+    with atomic_path(path) as tmp:  # type: ignore[arg-type]
+        with tmp.open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(["frame", "t_s", "phase", "x", "y", "w", "h", "distance", "threshold",
+                        "truth_x", "truth_y", "truth_w", "truth_h", "visible_fraction"])
+            for fr, box, r in zip(frames, tracked.boxes, tracked.results):  # type: ignore
+                b = ["", "", "", ""] if box is None else [f"{v:.1f}" for v in
+                                                          (box.x, box.y, box.w, box.h)]
+                tb = fr.truth.box
+                t = ["", "", "", ""] if tb is None else [f"{v:.1f}" for v in
+                                                         (tb.x, tb.y, tb.w, tb.h)]
+                w.writerow([fr.index, f"{fr.t_s:.4f}", r.phase.value if r else "init", *b,
+                            "" if r is None or r.distance is None else f"{r.distance:.4f}",
+                            "" if r is None else f"{r.threshold:.4f}", *t,
+                            f"{fr.truth.visible_fraction:.3f}"])
+
+
+def _plot_robot_frame(ctx: RunContext, log: object, run: object) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    frames = log.frames  # type: ignore[attr-defined]
+    truth = np.array([f.truth.target_drone_m for f in frames])
+    t = run.t_s  # type: ignore[attr-defined]
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    styles = {"joint": ("C3", "-", "joint EKF"), "sensor_correction": ("C0", "--",
+                                                                      "sensor correction"),
+              "no_filter": ("k", ":", "no filter")}
+    for k, (ax, name) in enumerate(zip(axes, ("x forward", "y left", "z up"))):
+        ax.plot(t, truth[:, k], color="C2", lw=2, label="truth")
+        for m, (c, ls, lab) in styles.items():
+            ax.plot(t, run.estimates[m][:, k], color=c, ls=ls, lw=1, label=lab)  # type: ignore
+        ax.set_ylabel(f"{name} [m]")
+    axes[0].legend(fontsize=8, ncol=4)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("Target in the robot frame (as Fig. 3.9)")
+    fig.tight_layout()
+    return save_figure(fig, ctx.out_dir / "robot_frame.png")
 
 
 def _world_metrics(config: PursuitConfig, params: object, world: object, log: object) -> dict:
@@ -375,14 +493,15 @@ def _plot_frames(ctx: RunContext, samples: list, chase: object) -> str:
     cols = min(3, n)
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.3 * rows), squeeze=False)
-    for ax, fr in zip(axes.ravel(), samples):
+    for ax, (fr, tracked_box) in zip(axes.ravel(), samples):
         img = fr.rgb.copy()
-        b = fr.truth.box
-        if b is not None:
-            x0, y0, x1, y1 = (int(round(v)) for v in b.xyxy)
-            cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), (255, 255, 0), 2)
+        for b, colour in ((fr.truth.box, (255, 255, 0)), (tracked_box, (255, 0, 255))):
+            if b is not None:
+                x0, y0, x1, y1 = (int(round(v)) for v in b.xyxy)
+                cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), colour, 2)
         ax.imshow(img)
-        ax.set_title(f"t = {fr.t_s:.2f} s, visible {fr.truth.visible_fraction:.2f}", fontsize=8)
+        ax.set_title(f"t = {fr.t_s:.2f} s, visible {fr.truth.visible_fraction:.2f} "
+                     "(yellow truth, magenta tracker)", fontsize=8)
     if chase is not None:
         axes.ravel()[len(samples)].imshow(chase)
         axes.ravel()[len(samples)].set_title("chase view (end of flight)", fontsize=8)

@@ -34,6 +34,8 @@ LIBRARY_DIR = Path(__file__).parent / "library"
 RUNNERS: dict[str, str] = {
     "rgbd_orbit": "scenarios.rgbd_orbit",
     "pursuit": "scenarios.pursuit",
+    "pursuit_fit": "scenarios.pursuit_fit",
+    "pursuit_experiment1": "scenarios.pursuit_experiment1",
 }
 
 

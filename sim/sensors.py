@@ -56,6 +56,10 @@ class NavdataNoiseParams:
         Experiment I (Fig. 3.7). Per axis, sigma = level * |v| + ``velocity_noise_floor_mps``.
     velocity_noise_floor_mps : float
         Noise at standstill (optical flow jitter).
+    velocity_noise_correlation_s : float
+        Correlation time of the velocity noise (a first-order Gauss-Markov process per axis;
+        0 = white). Optical-flow velocity errors persist over many 5 ms samples, so they do not
+        average out between camera frames and dead reckoning drifts.
     velocity_bias_walk_mps_per_sqrt_s : float
         Random-walk intensity of a slowly varying velocity bias.
     yaw_drift_rad_per_sqrt_s : float
@@ -72,6 +76,7 @@ class NavdataNoiseParams:
 
     odometry_noise_level: float = 0.0
     velocity_noise_floor_mps: float = 0.01
+    velocity_noise_correlation_s: float = 0.5
     velocity_bias_walk_mps_per_sqrt_s: float = 0.005
     yaw_drift_rad_per_sqrt_s: float = 0.002
     attitude_noise_rad: float = math.radians(0.1)
@@ -115,6 +120,7 @@ class NavdataSensor:
         self._last_t: float | None = None
         self._normals: list[float] = []
         self._ni = 0
+        self._vel_noise = [0.0, 0.0, 0.0]
 
     def _draw(self, n: int) -> list[float]:
         """N standard normals, drawn from the generator in blocks (same stream, fewer calls)."""
@@ -153,6 +159,12 @@ class NavdataSensor:
         speed = math.sqrt(vx * vx + vy * vy + vz * vz)
         sigma = p.odometry_noise_level * speed + p.velocity_noise_floor_mps
         n = self._draw(7)
+        tau = p.velocity_noise_correlation_s
+        if tau > 0:  # unit-variance Gauss-Markov noise sampled at the navdata rate
+            a = math.exp(-self.every * self.control_dt / tau)
+            b = math.sqrt(1.0 - a * a)
+            self._vel_noise = [a * e + b * z for e, z in zip(self._vel_noise, n[4:7])]
+            n = n[:4] + self._vel_noise
         yaw_m = s.yaw + self._yaw_drift + p.attitude_noise_rad * n[2]
         yaw_m = (yaw_m + math.pi) % (2 * math.pi) - math.pi
         return NavdataSample(

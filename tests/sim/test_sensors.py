@@ -44,7 +44,8 @@ def test_navdata_rate_latency_and_frames():
 
 def test_noise_level_scales_with_speed_and_is_seeded():
     def spread(level, seed=1):
-        p = NavdataNoiseParams(odometry_noise_level=level, velocity_bias_walk_mps_per_sqrt_s=0.0)
+        p = NavdataNoiseParams(odometry_noise_level=level, velocity_bias_walk_mps_per_sqrt_s=0.0,
+                               velocity_noise_correlation_s=0.0)
         out = feed(NavdataSensor(p, 200.0, np.random.default_rng(seed)), 5.0, v=(2.0, 0, 0),
                    yaw=0.0)
         return np.std([s.vx_mps for s in out]), [s.vx_mps for s in out]
@@ -85,3 +86,13 @@ def test_box_sensor_noise_and_dropouts():
     assert s.measure(truth, 0.2, 640, 480) is None  # hidden
     assert s.measure(None, 1.0, 640, 480) is None
     assert s.measure(BoundingBox(700, 100, 10, 10), 1.0, 640, 480) is None
+
+
+def test_velocity_noise_is_time_correlated():
+    p = NavdataNoiseParams(odometry_noise_level=0.5, velocity_bias_walk_mps_per_sqrt_s=0.0,
+                           velocity_noise_correlation_s=0.5)
+    out = feed(NavdataSensor(p, 200.0, np.random.default_rng(4)), 60.0, v=(2.0, 0, 0), yaw=0.0)
+    e = np.array([s.vx_mps for s in out]) - 2.0
+    lag = np.corrcoef(e[:-1], e[1:])[0, 1]
+    assert lag == pytest.approx(np.exp(-0.005 / 0.5), abs=0.02)
+    assert np.std(e) == pytest.approx(1.01, rel=0.25)

@@ -1,0 +1,255 @@
+"""``testbed pursue``: the tracker (and the filters, given odometry) on any recording.
+
+Sources: a video file (OpenCV), an OTB-style sequence folder (``img/`` + optional
+``groundtruth_rect.txt``), or a plain folder of images. With ground truth the run is scored
+with the OTB measures, side by side with the OpenCV trackers the installed OpenCV offers.
+With navdata (CSV) or a MAVLink log, and intrinsics, the joint EKF and both baselines run on
+the tracker's boxes.
+
+Decided behaviour: a box outside the image or smaller than 4x4 px, NaN or backwards navdata,
+an unreadable source: a clear error (exit code 2). A video shorter than the navdata: the
+filters run over the video's frames; navdata after the last frame is ignored (and counted in
+``metrics.json``). Navdata and frames are associated by time stamp on one clock
+(``--navdata-offset`` shifts the navdata).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from algorithms.errors import ValidationError
+from algorithms.tracking.camshift import CamshiftTracker, TrackerParams
+from algorithms.tracking.evaluation import otb_scores
+from algorithms.types import BoundingBox, CameraIntrinsics, ImageFrame
+from recordings.atomic import atomic_dir, write_text_atomic
+from recordings.errors import RecordingFormatError
+
+__all__ = ["opencv_trackers", "parse_box", "pursue", "read_sequence"]
+
+_IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
+
+
+def parse_box(text: str) -> BoundingBox:
+    """``x,y,w,h`` (commas, tabs or spaces) into a box."""
+    parts = text.replace("\t", ",").replace(" ", ",").split(",")
+    parts = [p for p in parts if p]
+    if len(parts) != 4:
+        raise ValidationError(f"box {text!r}: expected x,y,w,h")
+    try:
+        return BoundingBox(*(float(p) for p in parts))
+    except ValueError:
+        raise ValidationError(f"box {text!r}: expected four numbers x,y,w,h") from None
+
+
+def read_sequence(source: str | Path, fps: float = 30.0
+                  ) -> tuple[Iterator[ImageFrame], list[BoundingBox | None] | None, str]:
+    """Frames of a video or image folder, the OTB ground truth if any, and a kind label."""
+    src = Path(source)
+    if src.is_dir():
+        img_dir = src / "img" if (src / "img").is_dir() else src
+        files = sorted(p for p in img_dir.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES)
+        if not files:
+            raise RecordingFormatError(f"{img_dir}: no images ({', '.join(_IMAGE_SUFFIXES)})")
+        gt = None
+        gt_path = src / "groundtruth_rect.txt"
+        if gt_path.exists():
+            gt = []
+            for lineno, line in enumerate(gt_path.read_text().splitlines(), start=1):
+                if not line.strip():
+                    continue
+                try:
+                    b = parse_box(line)
+                except ValidationError as exc:
+                    raise RecordingFormatError(f"{gt_path}:{lineno}: {exc}") from None
+                gt.append(b if b.area > 0 else None)
+
+        def frames() -> Iterator[ImageFrame]:
+            for i, f in enumerate(files):
+                bgr = cv2.imread(str(f), cv2.IMREAD_COLOR)
+                if bgr is None:
+                    raise RecordingFormatError(f"{f}: not a readable image")
+                yield ImageFrame(i / fps, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), i)
+
+        return frames(), gt, "otb" if gt is not None else "images"
+    from recordings.video import VideoReader
+
+    reader = VideoReader(src)
+    return iter(reader), None, "video"
+
+
+def opencv_trackers() -> dict[str, object]:
+    """Constructors of the OpenCV trackers available without model files."""
+    out = {}
+    for name in ("TrackerMIL_create", "TrackerKCF_create", "TrackerCSRT_create"):
+        ctor = getattr(cv2, name, None)
+        if ctor is not None:
+            out[name.replace("_create", "")] = ctor
+    return out
+
+
+def _camera_txt(source: Path) -> CameraIntrinsics | None:
+    path = (source.parent if source.is_file() else source) / "camera.txt"
+    if not path.exists():
+        return None
+    rows = [ln.split() for ln in path.read_text().splitlines() if ln.strip() and
+            not ln.startswith("#")]
+    try:
+        v = rows[0]
+        return CameraIntrinsics(int(v[4]), int(v[5]), float(v[0]), float(v[1]), float(v[2]),
+                                float(v[3]), tuple(float(x) for x in v[6:]))
+    except (IndexError, ValueError, ValidationError) as exc:
+        raise RecordingFormatError(f"{path}: expected 'fx fy cx cy width height "
+                                   f"[k1 k2 p1 p2]' ({exc})") from None
+
+
+def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str | None = None,
+           mavlink: str | None = None, intrinsics: CameraIntrinsics | None = None,
+           out_dir: str | Path = "runs/pursue", fps: float = 30.0, navdata_offset_s: float = 0.0,
+           compare_opencv: bool = True, ekf_params: str = "default",
+           progress: object = None) -> dict:
+    """Run the tracker (and filters) on a recording; returns the metrics written."""
+    src = Path(source)
+    if not src.exists() and "://" not in str(source):
+        raise RecordingFormatError(f"{source}: no such video file or image folder")
+    frames, gt, kind = read_sequence(src, fps)
+    if init is None:
+        if gt is None or gt[0] is None:
+            raise ValidationError("no initial box: pass --init x,y,w,h (the sequence has no "
+                                  "groundtruth_rect.txt)")
+        init = gt[0]
+    samples = None
+    if navdata or mavlink:
+        from recordings.mavlink import DEFAULT_START_UNIX_S, read_mavlink_navdata
+        from recordings.navdata_csv import read_navdata_csv
+
+        samples = (read_navdata_csv(navdata).samples if navdata else
+                   read_mavlink_navdata(mavlink, t0_unix_s=DEFAULT_START_UNIX_S).samples)
+        if navdata_offset_s:
+            from algorithms.types import NavdataSample
+
+            samples = [NavdataSample(s.t_s + navdata_offset_s, *s.as_array()[1:])
+                       for s in samples]
+        intrinsics = intrinsics or _camera_txt(src)
+        if intrinsics is None:
+            raise ValidationError("odometry given but no camera intrinsics: pass --intrinsics "
+                                  "fx,fy,cx,cy (or put camera.txt beside the video)")
+    tracker: CamshiftTracker | None = None
+    others = {name: None for name in opencv_trackers()} if compare_opencv and gt else {}
+    ctors = opencv_trackers()
+    rows, boxes, stamps, phases, times = [], [], [], [], []
+    other_boxes: dict[str, list] = {n: [] for n in others}
+    other_ms: dict[str, list] = {n: [] for n in others}
+    sample_imgs = []
+    with atomic_dir(out_dir) as tmp:
+        for fr in frames:
+            if tracker is None:
+                tracker = CamshiftTracker(fr.rgb, init, TrackerParams())
+                box, phase, dist, thr, ms = init, "init", None, None, None
+            else:
+                r = tracker.step(fr.rgb)
+                box, phase, dist, thr, ms = (r.box, r.phase.value, r.distance, r.threshold,
+                                             r.elapsed_ms)
+            for name in others:
+                t0 = time.perf_counter()
+                if others[name] is None:
+                    others[name] = ctors[name]()  # type: ignore[operator]
+                    others[name].init(cv2.cvtColor(fr.rgb, cv2.COLOR_RGB2BGR),  # type: ignore
+                                      tuple(int(round(v)) for v in (init.x, init.y, init.w,
+                                                                    init.h)))
+                    other_boxes[name].append(init)
+                else:
+                    ok, b = others[name].update(cv2.cvtColor(fr.rgb, cv2.COLOR_RGB2BGR))  # type: ignore
+                    other_boxes[name].append(BoundingBox(*b) if ok and b[2] > 0 and b[3] > 0
+                                             else None)
+                other_ms[name].append(1000 * (time.perf_counter() - t0))
+            boxes.append(box)
+            stamps.append(fr.t_s)
+            phases.append(phase)
+            times.append(ms)
+            rows.append([fr.index, f"{fr.t_s:.6f}", phase,
+                         *(["", "", "", ""] if box is None else
+                           [f"{v:.2f}" for v in (box.x, box.y, box.w, box.h)]),
+                         "" if dist is None else f"{dist:.4f}", "" if thr is None else
+                         f"{thr:.4f}"])
+            if fr.index % 50 == 0 and len(sample_imgs) < 6:
+                sample_imgs.append((fr.rgb.copy(), box, None if gt is None or fr.index >= len(gt)
+                                    else gt[fr.index], fr.index))
+            if progress:
+                progress(fr.index + 1, 0, "tracking")  # type: ignore[operator]
+        if tracker is None:
+            raise RecordingFormatError(f"{source}: contains no frames")
+        with (tmp / "track.csv").open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(["frame", "t_s", "phase", "x", "y", "w", "h", "distance", "threshold"])
+            w.writerows(rows)
+        tr_ms = [t for t, p in zip(times, phases) if t is not None and p == "tracking"]
+        rd_ms = [t for t, p in zip(times, phases) if t is not None and p not in ("tracking",
+                                                                                 "init")]
+        metrics: dict = {
+            "source": {"path": str(source), "kind": kind, "frames": len(boxes)},
+            "tracker": {"tracked_fraction": float(np.mean([b is not None for b in boxes]))},
+            "timing": {"tracking_ms_median": float(np.median(tr_ms)) if tr_ms else None,
+                       "redetection_ms_median": float(np.median(rd_ms)) if rd_ms else None},
+        }
+        if gt is not None:
+            n = min(len(gt), len(boxes))
+            metrics["otb"] = otb_scores(boxes[:n], gt[:n])
+            metrics["opencv"] = {name: {**otb_scores(other_boxes[name][:n], gt[:n]),
+                                        "ms_median": float(np.median(other_ms[name]))}
+                                 for name in others}
+        if samples is not None:
+            from scenarios.pursuit_eval import load_ekf_params, localization
+
+            joint, sensor = load_ekf_params(ekf_params)
+            run = localization(samples, stamps, boxes, intrinsics, joint, sensor)
+            used = sum(1 for s in samples if s.t_s <= stamps[-1] + 1e-9)
+            metrics["localization"] = {"navdata_samples": len(samples),
+                                       "navdata_after_last_frame": len(samples) - used,
+                                       "frames_with_box": int(run.measured.sum())}
+            with (tmp / "estimates.csv").open("w", newline="", encoding="utf-8") as fh:
+                w = csv.writer(fh)
+                w.writerow(["t_s"] + [f"{m}_{a}_m" for m in run.estimates for a in "xyz"])
+                for i, t in enumerate(run.t_s):
+                    w.writerow([f"{t:.6f}"] + [f"{v:.4f}" for m in run.estimates
+                                               for v in run.estimates[m][i]])
+        write_text_atomic(tmp / "metrics.json", json.dumps(metrics, indent=2) + "\n")
+        _draw_samples(tmp / "frames.png", sample_imgs)
+        lines = [f"# testbed pursue: {source}", "", f"{len(boxes)} frames ({kind}).", ""]
+        if "otb" in metrics:
+            lines += ["| tracker | success AUC | precision @ 20 px | ms/frame |",
+                      "|---|---|---|---|",
+                      f"| CAMSHIFT + redetection (this testbed) | "
+                      f"{metrics['otb']['success_auc']:.3f} | "
+                      f"{metrics['otb']['precision_20px']:.3f} | "
+                      f"{metrics['timing']['tracking_ms_median'] or 0:.2f} |"]
+            for name, v in metrics.get("opencv", {}).items():
+                lines.append(f"| OpenCV {name} | {v['success_auc']:.3f} | "
+                             f"{v['precision_20px']:.3f} | {v['ms_median']:.2f} |")
+        lines += ["", "Per-frame boxes and phases: `track.csv`. ![frames](frames.png)", ""]
+        write_text_atomic(tmp / "report.md", "\n".join(lines))
+    return metrics
+
+
+def _draw_samples(path: Path, samples: list) -> None:
+    if not samples:
+        return
+    tiles = []
+    for rgb, box, truth, idx in samples:
+        img = rgb.copy()
+        for b, c in ((truth, (255, 255, 0)), (box, (255, 0, 255))):
+            if b is not None:
+                x0, y0, x1, y1 = (int(round(v)) for v in b.xyxy)
+                cv2.rectangle(img, (x0, y0), (x1 - 1, y1 - 1), c, 2)
+        cv2.putText(img, f"#{idx}", (5, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
+        h = 240
+        tiles.append(cv2.resize(img, (int(img.shape[1] * h / img.shape[0]), h)))
+    strip = np.concatenate(tiles, axis=1)
+    cv2.imwrite(str(path), cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
+

@@ -1,0 +1,149 @@
+"""Evaluation of the pursuit algorithms on a flight: tracker scores and localization RMSE.
+
+Shared by the pursuit scenarios, Experiment I, the parameter fit and ``testbed pursue``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from algorithms.localization.joint_ekf import CameraMount, JointEkfParams, undistort_box
+from algorithms.localization.replay import METHODS, LocalizationRun, replay, rmse
+from algorithms.tracking.camshift import CamshiftTracker, TrackerParams, TrackResult
+from algorithms.tracking.evaluation import experiment_iv_rates, otb_scores
+from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
+from scenarios.config import ConfigError, build
+
+__all__ = ["DEFAULT_EKF_PARAMS", "TrackedFlight", "load_ekf_params", "localization_metrics",
+           "mount_for", "save_ekf_params", "tracker_metrics"]
+
+#: The fitted parameters shipped with the testbed (``testbed run pursuit-ekf-fit`` makes them).
+DEFAULT_EKF_PARAMS = Path(__file__).parent / "params" / "joint_ekf.yaml"
+
+#: A target is "present" when at least this fraction of it is visible, "absent" below the other.
+PRESENT_VISIBLE_FRACTION = 0.5
+ABSENT_VISIBLE_FRACTION = 0.05
+
+
+def load_ekf_params(path: str | Path = "default") -> tuple[JointEkfParams, JointEkfParams]:
+    """The joint filter's and the sensor-correction baseline's parameters from a YAML file."""
+    p = DEFAULT_EKF_PARAMS if str(path) == "default" else Path(path)
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such EKF parameter file") from None
+    if not isinstance(data, dict) or set(data) != {"joint", "sensor_correction"}:
+        raise ConfigError(f"{p}: expected the keys 'joint' and 'sensor_correction'")
+    try:
+        return (build(JointEkfParams, data["joint"], "joint"),
+                build(JointEkfParams, data["sensor_correction"], "sensor_correction"))
+    except (ConfigError, ValueError) as exc:
+        raise ConfigError(f"{p}: {exc}") from None
+
+
+def save_ekf_params(path: str | Path, joint: JointEkfParams, sensor: JointEkfParams,
+                    comment: str = "") -> Path:
+    """Write a parameter file that :func:`load_ekf_params` reads."""
+    from recordings.atomic import write_text_atomic
+
+    def d(p: JointEkfParams) -> dict:
+        return {"box_noise_lambda": p.box_noise_lambda, "eta": float(p.eta),
+                "rho": [float(r) for r in p.rho], "reset_sigma": float(p.reset_sigma)}
+
+    head = "".join(f"# {line}\n" for line in comment.splitlines())
+    return write_text_atomic(path, head + yaml.safe_dump({"joint": d(joint),
+                                                         "sensor_correction": d(sensor)},
+                                                        sort_keys=False))
+
+
+def mount_for(intrinsics: CameraIntrinsics,
+              position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)) -> CameraMount:
+    """The front-camera mount of the AR.Drone for given intrinsics (pinhole part)."""
+    return CameraMount.front(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
+                             position_m)
+
+
+@dataclass
+class TrackedFlight:
+    """Runs the tracker over frames as they come and keeps what the evaluation needs."""
+
+    params: TrackerParams = field(default_factory=TrackerParams)
+    tracker: CamshiftTracker | None = None
+    t_s: list[float] = field(default_factory=list)
+    boxes: list[BoundingBox | None] = field(default_factory=list)
+    results: list[TrackResult | None] = field(default_factory=list)
+
+    def add(self, t_s: float, rgb: np.ndarray, init_box: BoundingBox | None) -> TrackResult | None:
+        """Feed one frame; the first frame with an ``init_box`` initialises the tracker."""
+        self.t_s.append(t_s)
+        if self.tracker is None:
+            if init_box is None:
+                self.boxes.append(None)
+                self.results.append(None)
+                return None
+            self.tracker = CamshiftTracker(rgb, init_box, self.params)
+            self.boxes.append(init_box)
+            self.results.append(None)
+            return None
+        r = self.tracker.step(rgb)
+        self.boxes.append(r.box)
+        self.results.append(r)
+        return r
+
+    def timing(self) -> dict[str, float | None]:
+        """Median milliseconds per frame in tracking and in redetection."""
+        tr = [r.elapsed_ms for r in self.results if r is not None and r.phase.value == "tracking"]
+        rd = [r.elapsed_ms for r in self.results if r is not None and r.phase.value != "tracking"]
+        return {"tracking_ms_median": float(np.median(tr)) if tr else None,
+                "redetection_ms_median": float(np.median(rd)) if rd else None}
+
+
+def tracker_metrics(flight: TrackedFlight, truth_boxes: Sequence[BoundingBox | None],
+                    visible: Sequence[float]) -> dict:
+    """Experiment IV rates, OTB scores and timing (the initial frame is excluded)."""
+    start = next((i for i, r in enumerate(flight.boxes) if r is not None), 0) + 1
+    pred = flight.boxes[start:]
+    truth = list(truth_boxes)[start:]
+    vis = np.asarray(visible, dtype=np.float64)[start:]
+    present = vis >= PRESENT_VISIBLE_FRACTION
+    absent = (vis < ABSENT_VISIBLE_FRACTION) | np.array([t is None for t in truth])
+    out: dict = {"experiment_iv": experiment_iv_rates(pred, truth, present, absent),
+                 "otb": otb_scores(pred, truth), **flight.timing()}
+    out["definitions"] = (f"present: visible fraction >= {PRESENT_VISIBLE_FRACTION}; absent: "
+                          f"< {ABSENT_VISIBLE_FRACTION} or out of view; correct: IoU >= 0.5")
+    return out
+
+
+def localization(navdata: Sequence[NavdataSample], t_s: Sequence[float],
+                 boxes: Sequence[BoundingBox | None], intrinsics: CameraIntrinsics,
+                 joint: JointEkfParams, sensor: JointEkfParams,
+                 camera_position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)
+                 ) -> LocalizationRun:
+    """Replay the three methods; boxes of a distorted camera are undistorted first."""
+    pin = [None if b is None else undistort_box(b, intrinsics) for b in boxes]
+    return replay(navdata, list(zip(t_s, pin)), mount_for(intrinsics, camera_position_m),
+                  joint, sensor)
+
+
+def localization_metrics(run: LocalizationRun, truth_robot: np.ndarray) -> dict:
+    """RMSE of the target in the robot frame per method, and the joint filter's improvement."""
+    started = np.zeros(len(run.t_s), dtype=bool)
+    first = np.argmax(run.measured) if run.measured.any() else len(run.t_s)
+    started[first:] = True
+    out: dict = {"rmse_measured_frames_m": {}, "rmse_all_frames_m": {}, "resets": run.resets,
+                 "measured_frames": int(run.measured.sum()), "frames": int(started.sum())}
+    for m in METHODS:
+        out["rmse_measured_frames_m"][m] = rmse(run.estimates[m], truth_robot, run.measured)
+        if m != "no_filter":
+            out["rmse_all_frames_m"][m] = rmse(run.estimates[m], truth_robot, started)
+    r = out["rmse_measured_frames_m"]
+    for base in ("sensor_correction", "no_filter"):
+        if r[base] and math.isfinite(r[base]) and math.isfinite(r["joint"]):
+            out[f"improvement_over_{base}_percent"] = 100.0 * (1 - r["joint"] / r[base])
+    return out
