@@ -50,8 +50,10 @@ def test_jacobians_match_finite_differences():
         x = random_state(rng)
         v, dt = (rng.normal(), rng.normal()), 0.05
         u = tuple(rng.normal(0, 0.01, 4))
-        np.testing.assert_allclose(transition_jacobian(x, v, dt),
-                                   numeric_jacobian(lambda s: transition(s, v, u, dt), x),
+        def step(s, v=v, u=u, dt=dt):
+            return transition(s, v, u, dt)
+
+        np.testing.assert_allclose(transition_jacobian(x, v, dt), numeric_jacobian(step, x),
                                    atol=1e-7)
         np.testing.assert_allclose(measurement_jacobian(x, MOUNT, P),
                                    numeric_jacobian(lambda s: measure(s, MOUNT, P), x),
@@ -65,7 +67,8 @@ def test_inverse_measurement_round_trip():
         z = measure(x, MOUNT, P)
         p, j = inverse_measurement(z, x[6:12], MOUNT, P)
         np.testing.assert_allclose(p, x[0:3], atol=1e-9)
-        jn = numeric_jacobian(lambda zz: inverse_measurement(zz, x[6:12], MOUNT, P)[0], z, 1e-5)
+        jn = numeric_jacobian(lambda zz, x=x: inverse_measurement(zz, x[6:12], MOUNT, P)[0],
+                              z, 1e-5)
         np.testing.assert_allclose(j, jn, rtol=1e-5, atol=1e-7)
 
 
