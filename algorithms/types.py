@@ -28,6 +28,8 @@ __all__ = [
     "Pose",
     "RGBDFrame",
     "Trajectory",
+    "euler_zyx_from_matrix",
+    "matrix_from_euler_zyx",
     "matrix_from_quaternion_wxyz",
     "navdata_array",
     "quaternion_wxyz_from_matrix",
@@ -151,6 +153,22 @@ def quaternion_wxyz_from_matrix(rotation: ArrayLike) -> NDArray[np.float64]:
                       (r[1, 2] + r[2, 1]) / s, 0.25 * s])
     q /= np.linalg.norm(q)
     return -q if q[0] < 0 else q
+
+
+def matrix_from_euler_zyx(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
+    """``Rz(yaw) Ry(pitch) Rx(roll)``: world_from_body for ZYX Euler angles (radians)."""
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr]])
+
+
+def euler_zyx_from_matrix(r: NDArray[np.float64]) -> tuple[float, float, float]:
+    """``(roll, pitch, yaw)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    pitch = math.asin(max(-1.0, min(1.0, -float(r[2, 0]))))
+    return float(math.atan2(r[2, 1], r[2, 2])), pitch, float(math.atan2(r[1, 0], r[0, 0]))
 
 
 def _check_rotation(name: str, r: NDArray) -> None:

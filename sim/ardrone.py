@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from algorithms.types import Pose
+from algorithms.types import Pose, euler_zyx_from_matrix, matrix_from_euler_zyx
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
 
@@ -153,25 +153,6 @@ class ArDroneCommand:
     def is_hover(self) -> bool:
         """All zeros: the firmware's hover mode."""
         return self.roll == 0 and self.pitch == 0 and self.yaw_rate == 0 and self.vz == 0
-
-
-def euler_zyx_from_matrix(r: NDArray[np.float64]) -> tuple[float, float, float]:
-    """``(roll, pitch, yaw)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    pitch = math.asin(max(-1.0, min(1.0, -r[2, 0])))
-    roll = math.atan2(r[2, 1], r[2, 2])
-    yaw = math.atan2(r[1, 0], r[0, 0])
-    return roll, pitch, yaw
-
-
-def matrix_from_euler_zyx(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
-    """``Rz(yaw) Ry(pitch) Rx(roll)``."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
 
 
 def add_ardrone(b: SceneBuilder, params: ArDroneParams, *, name: str = "ardrone",

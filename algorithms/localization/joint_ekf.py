@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.errors import ValidationError
-from algorithms.types import BoundingBox, NavdataSample, Pose
+from algorithms.types import BoundingBox, NavdataSample, Pose, matrix_from_euler_zyx
 
 __all__ = [
     "CameraMount",
@@ -130,14 +130,8 @@ class CameraMount:
 # --------------------------------------------------------------------------------------------
 
 
-def rotation_zyx(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
-    """``Rz(yaw) Ry(pitch) Rx(roll)`` (world_from_robot)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr]])
+#: world_from_robot of the state's angles (``Rz(yaw) Ry(pitch) Rx(roll)``).
+rotation_zyx = matrix_from_euler_zyx
 
 
 def transition(x: NDArray[np.float64], v_robot: tuple[float, float],
@@ -353,6 +347,15 @@ def no_filter_estimate(box: BoundingBox, mount: CameraMount, params: JointEkfPar
 # --------------------------------------------------------------------------------------------
 
 
+def _initial_target_covariance(box: BoundingBox, j: NDArray[np.float64],
+                               params: JointEkfParams) -> NDArray[np.float64]:
+    """The target block of P0 (Eq. 3.21): ``J S0 J^T`` for position, ``eta`` for velocity."""
+    out = np.zeros((6, 6))
+    out[0:3, 0:3] = j @ measurement_noise((box.w, box.h), params) @ j.T
+    out[3:6, 3:6] = np.eye(3) * params.eta
+    return out
+
+
 @dataclass
 class EkfOutput:
     """The estimate after an event."""
@@ -471,8 +474,7 @@ class JointEkf:
         self.x[9:11] = robot[3:5]
         self._yaw0 = self._odo.yaw if self._odo else 0.0
         self.P = np.zeros((N_STATE, N_STATE))
-        self.P[0:3, 0:3] = j @ measurement_noise((box.w, box.h), p) @ j.T
-        self.P[3:6, 3:6] = np.eye(3) * p.eta
+        self.P[0:6, 0:6] = _initial_target_covariance(box, j, p)
         self.t_s = t_s
 
     def _update(self, box: BoundingBox) -> bool:
@@ -507,8 +509,7 @@ class JointEkf:
         self.x[3:6] = 0.0
         self.P[0:6, :] = 0.0
         self.P[:, 0:6] = 0.0
-        self.P[0:3, 0:3] = j @ measurement_noise((box.w, box.h), p) @ j.T
-        self.P[3:6, 3:6] = np.eye(3) * p.eta
+        self.P[0:6, 0:6] = _initial_target_covariance(box, j, p)
         self.resets += 1
         return True
 
@@ -537,6 +538,13 @@ class TargetEkf:
         self.t_s: float | None = None
         self.resets = 0
 
+    def _place(self, box: BoundingBox) -> None:
+        """State and covariance from one box (Eqs. 3.18, 3.21), robot taken at the origin."""
+        pt, j = inverse_measurement(box_measurement(box), np.zeros(6), self.mount, self.params)
+        self.x = np.r_[pt, 0.0, 0.0, 0.0]
+        self.P = np.zeros((6, 6))
+        self.P[0:6, 0:6] = _initial_target_covariance(box, j, self.params)
+
     def _as_joint(self, x6: NDArray) -> NDArray:
         x = np.zeros(N_STATE)
         x[0:6] = x6
@@ -548,11 +556,7 @@ class TargetEkf:
         if self.x is None:
             if box is None:
                 return EkfOutput(t_s, np.full(3, np.nan), False)
-            pt, j = inverse_measurement(box_measurement(box), np.zeros(6), self.mount, p)
-            self.x = np.r_[pt, 0.0, 0.0, 0.0]
-            self.P = np.zeros((6, 6))
-            self.P[0:3, 0:3] = j @ measurement_noise((box.w, box.h), p) @ j.T
-            self.P[3:6, 3:6] = np.eye(3) * p.eta
+            self._place(box)
             self.t_s = t_s
             return EkfOutput(t_s, self.x[0:3].copy(), True)
         assert self.P is not None and self.t_s is not None
@@ -581,11 +585,7 @@ class TargetEkf:
         self.P = 0.5 * (self.P + self.P.T)
         reset = False
         if float(np.linalg.norm(self.x - prior)) > p.reset_sigma:
-            pt, j = inverse_measurement(z, np.zeros(6), self.mount, p)
-            self.x = np.r_[pt, 0.0, 0.0, 0.0]
-            self.P = np.zeros((6, 6))
-            self.P[0:3, 0:3] = j @ measurement_noise((box.w, box.h), p) @ j.T
-            self.P[3:6, 3:6] = np.eye(3) * p.eta
+            self._place(box)
             self.resets += 1
             reset = True
         return EkfOutput(t_s, self.x[0:3].copy(), True, reset)

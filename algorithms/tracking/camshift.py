@@ -98,7 +98,8 @@ class TrackerParams:
         the window's width or height set: CAMSHIFT's own window follows the colour mass and
         under-covers a person's limbs. CAMSHIFT itself keeps its window.
     confirm_tolerance : float
-        While confirming a redetected region the threshold is multiplied by this.
+        While confirming a redetected region the larger of the adaptive and the redetection
+        threshold is multiplied by this.
     redetection_threshold : float
         A candidate is accepted when its distance is below the larger of this and the adaptive
         threshold (CAMSHIFT confirmation follows, so redetection may be lenient).
@@ -121,11 +122,11 @@ class TrackerParams:
     size_weight: float = 0.3
     confirm_frames: int = 1
     max_box_growth: float = 1.8
-    refine_margin: float = 0.35
+    refine_margin: float = 0.5
     refine_margin_vertical: float = 0.8
     refine_level: int = 30
     refine_min_fill: float = 0.1
-    confirm_tolerance: float = 1.25
+    confirm_tolerance: float = 1.1
     redetection_threshold: float = 0.65
 
 
@@ -365,8 +366,9 @@ class CamshiftTracker:
                 dist = bhattacharyya(self.model, _region_hist(hsv, local, p))  # type: ignore
                 if phase == Phase.TRACKING:
                     ok = dist <= thr and grown <= p.max_box_growth ** 2
-                else:
-                    ok = dist <= min(1.0, thr * p.confirm_tolerance)
+                else:  # confirming: at least as lenient as the redetection that proposed it
+                    ok = dist <= min(1.0, max(thr, p.redetection_threshold)
+                                     * p.confirm_tolerance)
             else:
                 ok = False
             if ok and phase == Phase.TRACKING:
