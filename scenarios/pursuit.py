@@ -279,6 +279,11 @@ def _evaluate(config: PursuitConfig, params: object, log: object, tracked: objec
     if tracked is not None:
         boxes = tracked.boxes  # type: ignore[attr-defined]
         metrics["tracker"] = tracker_metrics(tracked, truth_boxes, vis)  # type: ignore[arg-type]
+        # wall times stay out of metrics.json (it must be identical for equal seeds)
+        for key in ("tracking_ms_median", "redetection_ms_median"):
+            value = metrics["tracker"].pop(key)
+            if value is not None:
+                ctx.timings[f"tracker_{key}"] = value
         _write_track_csv(ctx.out_dir / "track.csv", frames, tracked)
     else:
         boxes = [f.sensor_box for f in frames]

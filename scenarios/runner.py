@@ -210,7 +210,7 @@ def _report(spec: ScenarioSpec, seed: int, overrides: Sequence[str], metrics: Ma
     lines += [f"| `{k}` | {_fmt(v)} |" for k, v in _flatten(metrics)]
     lines += ["", "## Plots", ""]
     lines += [f"![{p}]({p})" for p in outcome.plots] or ["(none)"]
-    lines += ["", "## Timing (this machine; not part of metrics.json)", ""]
-    lines += [f"- {k}: {v:.3f} s" for k, v in timings.items()]
+    lines += ["", "## Timing (this machine; not part of metrics.json; key suffix = unit)", ""]
+    lines += [f"- {k}: {v:.3f}" for k, v in timings.items()]  # keys carry the unit
     lines += ["", "Configuration: `config.yaml`; metrics: `metrics.json`.", ""]
     return "\n".join(lines)

@@ -84,7 +84,7 @@ class JointEkfParams:
     eta: float = 1.0
     rho: tuple[float, float, float, float, float, float, float, float] = (
         1.0, 4.0, 1.0, 20.0, 0.5, 0.5, 0.1, 0.05)
-    reset_sigma: float = 3.0
+    reset_sigma: float = 1.5
     target_height_m: float = 1.75
     target_width_m: float = 0.5
 

@@ -317,6 +317,18 @@ class CamshiftTracker:
                                   "to build a colour model")
         self.bp_model = background_weighted(hsv, ib, self.model, p)
         self.state = _State(window=ib, last_size=(float(ib[2]), float(ib[3])))
+        # The reported box follows the target's colours (a person's clothes, not the hair or
+        # shoes); learn once how the user's box relates to it, so that boxes keep the user's
+        # definition of the target (the h0, w0 the localization assumes).
+        self._calibration = (0.0, 0.0, 1.0, 1.0)
+        bp = _backprojection(hsv, self.bp_model, p)
+        win = self._camshift(bp, ib) or ib
+        ref = self._refine(bp, win)
+        if ref.w >= 2 and ref.h >= 2:
+            (rcx, rcy), (icx, icy) = ref.center, inside.center
+            self._calibration = ((icx - rcx) / ref.w, (icy - rcy) / ref.h,
+                                 min(1.6, max(0.7, inside.w / ref.w)),
+                                 min(1.6, max(0.7, inside.h / ref.h)))
 
     @property
     def threshold(self) -> float:
@@ -375,14 +387,14 @@ class CamshiftTracker:
                 s.window = win  # type: ignore[assignment]
                 s.last_size = (float(win[2]), float(win[3]))  # type: ignore[index]
                 s.stats.add(dist)  # type: ignore[arg-type]
-                box = self._refine(bp, local, (rx0, ry0))  # type: ignore[arg-type]
+                box = self._report(self._refine(bp, local, (rx0, ry0)))  # type: ignore[arg-type]
             elif ok:  # confirming a redetected region
                 s.window = win  # type: ignore[assignment]
                 s.confirm_left -= 1
                 if s.confirm_left <= 0:
                     s.phase = Phase.TRACKING
                     s.last_size = (float(win[2]), float(win[3]))  # type: ignore[index]
-                    box = self._refine(bp, local, (rx0, ry0))  # type: ignore[arg-type]
+                    box = self._report(self._refine(bp, local, (rx0, ry0)))  # type: ignore
             else:
                 s.phase = Phase.REDETECTING
         else:
@@ -414,6 +426,14 @@ class CamshiftTracker:
             return BoundingBox(x + ox, y + oy, w, h)
         return BoundingBox.from_xyxy(ox + x0 + float(cols[0]), oy + y0 + float(rows[0]),
                                      ox + x0 + float(cols[-1] + 1), oy + y0 + float(rows[-1] + 1))
+
+    def _report(self, box: BoundingBox) -> BoundingBox:
+        """The refined box mapped to the user's definition of the target (see __init__)."""
+        dx, dy, sx, sy = getattr(self, "_calibration", (0.0, 0.0, 1.0, 1.0))
+        cx, cy = box.center
+        cx, cy = cx + dx * box.w, cy + dy * box.h
+        w, h = box.w * sx, box.h * sy
+        return BoundingBox(cx - w / 2, cy - h / 2, w, h)
 
     def _redetect(self, hsv: NDArray[np.uint8], bp: NDArray[np.uint8]
                   ) -> tuple[tuple[int, int, int, int], float] | None:
