@@ -122,6 +122,24 @@ def _cmd_pursue(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fire(args: argparse.Namespace) -> int:
+    from scenarios.fire import run_fire
+
+    progress, close = _progress_bar()
+    out = args.out or "runs/fire"
+    try:
+        ev = run_fire(args.source, out_dir=out, detector=args.detector,
+                      write_video=not args.no_video, progress=progress)
+    finally:
+        close()
+    first = ("no fire detected" if ev["first_alarm_frame"] is None else
+             f"first alarm at frame {ev['first_alarm_frame']} "
+             f"({ev['first_alarm_time_s']:.2f} s)")
+    print(f"fire: {ev['frames']} frames, {first}, {ev['alarm_frames']} alarm frames, "
+          f"{ev['fps']:.0f} fps; results in {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and documentation)."""
     p = argparse.ArgumentParser(prog="testbed", description="Simulation-first testbed for "
@@ -156,6 +174,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-opencv", action="store_true", help="skip OpenCV's trackers")
     s.add_argument("--out", help="output folder (default runs/pursue)")
     s.set_defaults(func=_cmd_pursue)
+    s = sub.add_parser("fire", help="QuickBlaze fire detection on a video file or camera URL")
+    s.add_argument("source", help="video file or camera URL")
+    s.add_argument("--detector", choices=["quickblaze", "flame", "smoke"], default="quickblaze")
+    s.add_argument("--no-video", action="store_true", help="skip the annotated video")
+    s.add_argument("--out", help="output folder (default runs/fire)")
+    s.set_defaults(func=_cmd_fire)
     s = sub.add_parser("demo", help=f"run the default scenario ({DEMO_SCENARIO})")
     s.add_argument("--seed", type=int)
     s.add_argument("--out")

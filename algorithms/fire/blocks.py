@@ -1,0 +1,418 @@
+"""The blocks of QuickBlaze (dissertation 2.2, Figure 2.1), each a pure function or small class.
+
+Colour balancing (2.2.1), motion maps with the flame stream's adaptive background and threshold
+and the smoke stream's static ones (2.2.2, Eqs. 2.1-2.3), the flame and smoke colour models
+(2.2.3), morphology (2.2.4), region birth and association (2.2.5), flame growth-rate and
+flow-rate analysis (2.2.6, Eqs. 2.4-2.6) and smoke colour-change and turbulence analysis
+(2.2.7). Parameters default to Table 2.1.
+
+Images are (H, W, 3) uint8 RGB; masks are (H, W) bool.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.errors import ValidationError
+from algorithms.types import BoundingBox
+
+__all__ = [
+    "FlameColorParams",
+    "FlameMorphologyParams",
+    "FlowRateParams",
+    "GrowthParams",
+    "MotionParams",
+    "RegionTracker",
+    "SmokeColorParams",
+    "SmokeMorphologyParams",
+    "SmokeTurbulenceParams",
+    "TrackedRegion",
+    "flame_color_mask",
+    "flame_morphology",
+    "gray_world",
+    "hsi_saturation",
+    "motion_map",
+    "smoke_color_mask",
+    "smoke_morphology",
+    "update_flame_background",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# parameters (Table 2.1)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class MotionParams:
+    """Motion detection (2.2.2).
+
+    Attributes
+    ----------
+    flame_initial_threshold : float
+        ``T(x, y, 0)`` of the flame stream's adaptive threshold (Table 2.1 row 1: 40).
+    smoke_threshold : float
+        The smoke stream's constant threshold ``tau`` (row 2: 40).
+    alpha : float
+        Background and threshold update ratio of Eqs. 2.2-2.3 (row 3: 0.02).
+    """
+
+    flame_initial_threshold: float = 40.0
+    smoke_threshold: float = 40.0
+    alpha: float = 0.02
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlameColorParams:
+    """Flame colour model (2.2.3, after Chen et al. 2006).
+
+    Attributes
+    ----------
+    red_threshold : int
+        ``R_T`` (Table 2.1 row 4: 230).
+    saturation_threshold : float
+        ``S_T`` (row 5: 0.7), HSI saturation in [0, 1].
+    intensity_threshold : int
+        ``I_T`` (row 6: 150), HSI intensity ``(R + G + B) / 3``.
+    """
+
+    red_threshold: int = 230
+    saturation_threshold: float = 0.7
+    intensity_threshold: int = 150
+
+
+@dataclass(frozen=True, kw_only=True)
+class SmokeColorParams:
+    """Smoke colour model (Celik et al. 2007): all channel differences below ``T`` (row 8: 10)."""
+
+    channel_difference: int = 10
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlameMorphologyParams:
+    """2.2.4: closing with a 5x5 vertical element, opening with 3x3, small-perimeter removal."""
+
+    close_size: int = 5
+    open_size: int = 3
+    min_perimeter_px: float = 16.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class SmokeMorphologyParams:
+    """2.2.4: 3x3 dilation then erosion, small-perimeter removal."""
+
+    size: int = 3
+    min_perimeter_px: float = 16.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class GrowthParams:
+    """Growth-rate analysis (2.2.6): ``n`` frames after a flame region's birth."""
+
+    frames: int = 8
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlowRateParams:
+    """Flow-rate analysis (2.2.6, Eqs. 2.4-2.6).
+
+    Attributes
+    ----------
+    growth_threshold : float
+        ``F_T`` (Table 2.1 row 7: 10): ``F_v`` of Eq. 2.6, the mean growth of the average
+        feature flow over the window (pixels per frame at the analysis size), must exceed it.
+    frames : int
+        The window ``n``.
+    max_corners, quality, min_distance_px : Shi-Tomasi feature parameters.
+    """
+
+    growth_threshold: float = 10.0
+    frames: int = 8
+    max_corners: int = 50
+    quality: float = 0.01
+    min_distance_px: float = 2.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class SmokeTurbulenceParams:
+    """Smoke colour change and turbulence (2.2.7).
+
+    Attributes
+    ----------
+    max_color_change : int
+        ``C_max`` (row 9: 60).
+    omega_threshold : float
+        Threshold of the cumulative ``dOmega/dt`` (row 10: 2.0).
+    window_frames : int
+        ``Delta t`` (row 11: 3).
+    min_area_px : float
+        ``Delta A`` (row 12: 100).
+    """
+
+    max_color_change: int = 60
+    omega_threshold: float = 2.0
+    window_frames: int = 3
+    min_area_px: float = 100.0
+
+
+# --------------------------------------------------------------------------------------------
+# pixel blocks
+# --------------------------------------------------------------------------------------------
+
+
+def _check_rgb(name: str, rgb: NDArray) -> None:
+    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
+            rgb.shape[2] != 3 or rgb.size == 0:
+        raise ValidationError(f"{name}: expected a non-empty (H, W, 3) uint8 RGB image, got "
+                              f"{getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', '')}")
+
+
+def gray_world(rgb: NDArray[np.uint8], min_mean: float = 1.0) -> NDArray[np.uint8]:
+    """Gray-world colour balance (2.2.1): scale each plane so its mean equals the frame's mean.
+
+    Values are clamped at 255. A plane whose mean is below ``min_mean`` (an all-dark frame or
+    an absent channel) is left unscaled rather than divided by almost zero.
+    """
+    _check_rgb("rgb", rgb)
+    means = rgb.reshape(-1, 3).mean(axis=0)
+    gray = float(means.mean())
+    if gray < min_mean:
+        return rgb.copy()
+    scale = np.where(means >= min_mean, gray / np.maximum(means, 1e-9), 1.0)
+    out = rgb.astype(np.float32) * scale.astype(np.float32)
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+
+
+def motion_map(i0: NDArray, i1: NDArray, i2: NDArray, background: NDArray,
+               threshold: NDArray | float) -> NDArray[np.bool_]:
+    """Motion map F of Eq. 2.1.
+
+    Moving where ``|I_t - I_{t-1}|``, ``|I_t - I_{t-2}|`` and ``|I_t - B|`` all exceed ``T``
+    (intensity images, float).
+    """
+    i0 = i0.astype(np.float32)
+    return ((np.abs(i0 - i1) > threshold) & (np.abs(i0 - i2) > threshold)
+            & (np.abs(i0 - background) > threshold))
+
+
+def update_flame_background(background: NDArray[np.float32], threshold: NDArray[np.float32],
+                            intensity: NDArray, moving: NDArray[np.bool_], alpha: float
+                            ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Eqs. 2.2-2.3: the flame stream's background and threshold, updated where stationary.
+
+    The text says the background "is dynamically updated for pixels considered stationary";
+    the printed condition of Eq. 2.2 reads ``F = 1``. We follow the text (and Collins et al.'s
+    VSAM model the equation comes from): ``B <- alpha B + (1 - alpha) I`` and
+    ``T <- alpha T + (1 - alpha) |I - B|`` where the pixel is not moving, unchanged elsewhere.
+    """
+    i = intensity.astype(np.float32)
+    still = ~moving
+    b = background.copy()
+    b[still] = alpha * background[still] + (1 - alpha) * i[still]
+    t = threshold.copy()
+    t[still] = alpha * threshold[still] + (1 - alpha) * np.abs(i[still] - b[still])
+    return b, t
+
+
+def hsi_saturation(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
+    """HSI saturation ``1 - 3 min(R, G, B) / (R + G + B)`` in [0, 1] (0 for black)."""
+    x = rgb.astype(np.float32)
+    s = x.sum(axis=2)
+    return np.where(s > 0, 1.0 - 3.0 * x.min(axis=2) / np.maximum(s, 1e-6), 0.0).astype(
+        np.float32)
+
+
+def flame_color_mask(rgb: NDArray[np.uint8], p: FlameColorParams) -> NDArray[np.bool_]:
+    """2.2.3: ``R >= G > B``, ``R > R_T``, ``S >= (255 - R) S_T / R_T`` and ``I > I_T``."""
+    r = rgb[..., 0].astype(np.int16)
+    g = rgb[..., 1].astype(np.int16)
+    b = rgb[..., 2].astype(np.int16)
+    s = hsi_saturation(rgb)
+    intensity = (r + g + b) / 3.0
+    return ((r >= g) & (g > b) & (r > p.red_threshold)
+            & (s >= (255 - r) * p.saturation_threshold / p.red_threshold)
+            & (intensity > p.intensity_threshold))
+
+
+def smoke_color_mask(rgb: NDArray[np.uint8], p: SmokeColorParams) -> NDArray[np.bool_]:
+    """2.2.3 (Celik et al. 2007): ``|R - G|, |G - B|, |R - B| < T``."""
+    x = rgb.astype(np.int16)
+    t = p.channel_difference
+    return ((np.abs(x[..., 0] - x[..., 1]) < t) & (np.abs(x[..., 1] - x[..., 2]) < t)
+            & (np.abs(x[..., 0] - x[..., 2]) < t))
+
+
+def _vertical_element(n: int) -> NDArray[np.uint8]:
+    """An n x n element favouring vertical connections.
+
+    The centre column plus a central 3-wide band in the middle rows (flames spread vertically).
+    """
+    k = np.zeros((n, n), np.uint8)
+    k[:, n // 2] = 1
+    k[n // 4: n - n // 4, max(0, n // 2 - 1): n // 2 + 2] = 1
+    return k
+
+
+def _remove_small_perimeter(mask: NDArray[np.uint8], min_perimeter: float) -> NDArray[np.bool_]:
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    out = np.zeros_like(mask)
+    keep = [c for c in contours if cv2.arcLength(c, True) >= min_perimeter]
+    if keep:
+        cv2.drawContours(out, keep, -1, 1, thickness=cv2.FILLED)
+    return out.astype(bool) & mask.astype(bool)
+
+
+def flame_morphology(mask: NDArray[np.bool_], p: FlameMorphologyParams) -> NDArray[np.bool_]:
+    """2.2.4 for flame: closing (5x5 vertical element), opening (3x3), small-perimeter removal."""
+    m = mask.astype(np.uint8)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _vertical_element(p.close_size))
+    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((p.open_size, p.open_size), np.uint8))
+    return _remove_small_perimeter(m, p.min_perimeter_px)
+
+
+def smoke_morphology(mask: NDArray[np.bool_], p: SmokeMorphologyParams) -> NDArray[np.bool_]:
+    """2.2.4 for smoke: 3x3 dilation then erosion, small-perimeter removal."""
+    k = np.ones((p.size, p.size), np.uint8)
+    m = cv2.erode(cv2.dilate(mask.astype(np.uint8), k), k)
+    return _remove_small_perimeter(m, p.min_perimeter_px)
+
+
+# --------------------------------------------------------------------------------------------
+# regions (2.2.5)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TrackedRegion:
+    """A candidate region followed from its birth.
+
+    Attributes
+    ----------
+    id : int
+    born : int
+        Frame index of its birth.
+    birth_box : BoundingBox
+    mask : (H, W) bool ndarray
+        Its pixels in the latest frame.
+    age : int
+        Frames it has been associated since birth.
+    history : dict
+        Per-analysis state (growth counts, flow rates, irregularity).
+    """
+
+    id: int
+    born: int
+    birth_box: BoundingBox
+    mask: NDArray[np.bool_]
+    age: int = 0
+    history: dict = field(default_factory=dict)
+
+    @property
+    def box(self) -> BoundingBox:
+        """Bounding box of the current pixels."""
+        ys, xs = np.nonzero(self.mask)
+        return BoundingBox.from_xyxy(float(xs.min()), float(ys.min()), float(xs.max() + 1),
+                                     float(ys.max() + 1))
+
+
+class RegionTracker:
+    """Birth and association of candidate regions by mask overlap (2.2.5).
+
+    A component of the current mask that overlaps (logical AND) the previous mask of a tracked
+    region continues it; one that overlaps none is newly born. Regions not seen in a frame end.
+    """
+
+    def __init__(self) -> None:
+        self.regions: list[TrackedRegion] = []
+        self._next = 0
+
+    def update(self, mask: NDArray[np.bool_], frame: int) -> list[TrackedRegion]:
+        """Associate this frame's components; returns the live regions."""
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+        live: list[TrackedRegion] = []
+        used: set[int] = set()
+        for k in range(1, n):
+            comp = labels == k
+            owner = None
+            for r in self.regions:
+                if r.id not in used and np.any(comp & r.mask):
+                    owner = r
+                    break
+            if owner is None:
+                x, y, w, h = (float(v) for v in stats[k, :4])
+                owner = TrackedRegion(self._next, frame, BoundingBox(x, y, w, h), comp)
+                self._next += 1
+            else:
+                owner.mask = comp
+                owner.age += 1
+            used.add(owner.id)
+            live.append(owner)
+        self.regions = live
+        return live
+
+
+# --------------------------------------------------------------------------------------------
+# flame analyses (2.2.6)
+# --------------------------------------------------------------------------------------------
+
+
+def growth_counts(candidates: NDArray[np.bool_], birth_box: BoundingBox, step: int
+                  ) -> dict[str, int]:
+    """Candidate pixels in the ring ``step`` pixels around the birth box, by direction.
+
+    The ring is the birth box grown by ``step`` pixels minus the box grown by ``step - 1``;
+    pixels above the box count as up, below as down, and beside it (within its rows) as left or
+    right; corners go to up or down.
+    """
+    h, w = candidates.shape
+    x0, y0, x1, y1 = (int(round(v)) for v in birth_box.xyxy)
+    out = {"up": 0, "down": 0, "left": 0, "right": 0}
+    ox0, oy0, ox1, oy1 = x0 - step, y0 - step, x1 + step, y1 + step
+    ix0, iy0, ix1, iy1 = x0 - step + 1, y0 - step + 1, x1 + step - 1, y1 + step - 1
+
+    def count(a: int, b: int, c: int, d: int) -> int:
+        a, b, c, d = max(0, a), max(0, b), min(w, c), min(h, d)
+        return int(candidates[b:d, a:c].sum()) if a < c and b < d else 0
+
+    out["up"] = count(ox0, oy0, ox1, iy0)
+    out["down"] = count(ox0, iy1, ox1, oy1)
+    out["left"] = count(ox0, iy0, ix0, iy1)
+    out["right"] = count(ix1, iy0, ox1, iy1)
+    return out
+
+
+def mean_flow(prev_gray: NDArray[np.uint8], gray: NDArray[np.uint8], mask: NDArray[np.bool_],
+              p: FlowRateParams) -> float | None:
+    """The F(t) of Eqs. 2.4-2.5.
+
+    Average pyramidal Lucas-Kanade flow magnitude of Shi-Tomasi features in ``mask``, or None
+    when no feature is found or tracked.
+    """
+    pts = cv2.goodFeaturesToTrack(prev_gray, p.max_corners, p.quality, p.min_distance_px,
+                                  mask=mask.astype(np.uint8))
+    if pts is None or len(pts) == 0:
+        return None
+    nxt, status, _ = cv2.calcOpticalFlowPyrLK(prev_gray, gray, pts, None, winSize=(9, 9),
+                                              maxLevel=2)
+    ok = status.ravel() == 1
+    if not ok.any():
+        return None
+    d = (nxt[ok] - pts[ok]).reshape(-1, 2)
+    return float(np.mean(np.hypot(d[:, 0], d[:, 1])))
+
+
+def irregularity(mask: NDArray[np.bool_]) -> tuple[float, float, float]:
+    """``(Omega, P, A)``: ``Omega = P / (2 sqrt(pi A))`` of the largest contour (2.2.7)."""
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return 0.0, 0.0, 0.0
+    c = max(contours, key=cv2.contourArea)
+    a = float(mask.sum())
+    per = float(cv2.arcLength(c, True))
+    return (per / (2.0 * math.sqrt(math.pi * a)) if a > 0 else 0.0), per, a

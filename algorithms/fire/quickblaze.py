@@ -1,0 +1,290 @@
+"""QuickBlaze (Figure 2.1) and its two single-stream detectors.
+
+- :class:`FlameStream`: adaptive background and threshold (Eqs. 2.1-2.3), flame colour model,
+  flame morphology, region association, growth-rate and flow-rate analysis over ``n`` frames
+  after a region's birth (2.2.6). Used alone it is the "Mongkol" detector.
+- :class:`SmokeStream`: static background and constant threshold, smoke colour model, absolute
+  colour change, smoke morphology, region association, turbulence over ``Delta t`` frames
+  (2.2.7). Used alone it is the "Anton" detector.
+- :class:`QuickBlaze`: gray-world balance, then both streams; the alarm is raised when either
+  confirms a region.
+
+Frames are downsampled to 320x240 first, as in the paper; regions are reported in the input
+frame's pixel coordinates.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.errors import ValidationError
+from algorithms.fire.blocks import (
+    FlameColorParams,
+    FlameMorphologyParams,
+    FlowRateParams,
+    GrowthParams,
+    MotionParams,
+    RegionTracker,
+    SmokeColorParams,
+    SmokeMorphologyParams,
+    SmokeTurbulenceParams,
+    flame_color_mask,
+    flame_morphology,
+    gray_world,
+    growth_counts,
+    irregularity,
+    mean_flow,
+    motion_map,
+    smoke_color_mask,
+    smoke_morphology,
+    update_flame_background,
+)
+from algorithms.types import BoundingBox
+
+__all__ = ["FireFrameResult", "FireRegion", "FlameStream", "QuickBlaze", "QuickBlazeParams",
+           "SmokeStream", "anton_detector", "mongkol_detector"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class QuickBlazeParams:
+    """All of QuickBlaze's parameters (defaults: Table 2.1).
+
+    Attributes
+    ----------
+    analysis_size : (int, int)
+        Frames are resized to this ``(width, height)`` first (320x240 in the paper).
+    color_balance : bool
+        Gray-world balancing (2.2.1).
+    """
+
+    analysis_size: tuple[int, int] = (320, 240)
+    color_balance: bool = True
+    motion: MotionParams = field(default_factory=MotionParams)
+    flame_color: FlameColorParams = field(default_factory=FlameColorParams)
+    smoke_color: SmokeColorParams = field(default_factory=SmokeColorParams)
+    flame_morphology: FlameMorphologyParams = field(default_factory=FlameMorphologyParams)
+    smoke_morphology: SmokeMorphologyParams = field(default_factory=SmokeMorphologyParams)
+    growth: GrowthParams = field(default_factory=GrowthParams)
+    flow: FlowRateParams = field(default_factory=FlowRateParams)
+    turbulence: SmokeTurbulenceParams = field(default_factory=SmokeTurbulenceParams)
+
+
+@dataclass(frozen=True)
+class FireRegion:
+    """A confirmed region: its box (input-frame pixels), kind and stream-local id."""
+
+    box: BoundingBox
+    kind: Literal["flame", "smoke"]
+    region_id: int
+
+
+@dataclass(frozen=True, eq=False)
+class FireFrameResult:
+    """One frame's output.
+
+    Attributes
+    ----------
+    alarm : bool
+        A region was confirmed in this frame.
+    regions : list of FireRegion
+    flame_candidates, smoke_candidates : (h, w) bool ndarray or None
+        Candidate masks after morphology, at the analysis size (None for a stream not run).
+    elapsed_ms : float
+    """
+
+    alarm: bool
+    regions: list[FireRegion]
+    flame_candidates: NDArray[np.bool_] | None
+    smoke_candidates: NDArray[np.bool_] | None
+    elapsed_ms: float
+
+
+def _intensity(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
+    return rgb.astype(np.float32).mean(axis=2)
+
+
+class FlameStream:
+    """The flame pipeline on balanced frames at the analysis size."""
+
+    def __init__(self, params: QuickBlazeParams) -> None:
+        self.p = params
+        self.tracker = RegionTracker()
+        self._hist: list[NDArray[np.float32]] = []
+        self._gray_prev: NDArray[np.uint8] | None = None
+        self.background: NDArray[np.float32] | None = None
+        self.threshold: NDArray[np.float32] | None = None
+        self.confirmed: set[int] = set()
+
+    def step(self, rgb: NDArray[np.uint8], frame: int) -> tuple[NDArray[np.bool_], list[int],
+                                                                 list]:
+        """Candidate mask, confirmed region ids and live regions for this frame."""
+        p = self.p
+        i = _intensity(rgb)
+        gray = i.astype(np.uint8)
+        if self.background is None:
+            self.background = i.copy()
+            self.threshold = np.full(i.shape, p.motion.flame_initial_threshold, np.float32)
+        if len(self._hist) < 2:
+            moving = np.zeros(i.shape, bool)
+        else:
+            moving = motion_map(i, self._hist[-1], self._hist[-2], self.background,
+                                self.threshold)
+        self.background, self.threshold = update_flame_background(
+            self.background, self.threshold, i, moving, p.motion.alpha)
+        self._hist = (self._hist + [i])[-2:]
+        cand = flame_morphology(moving & flame_color_mask(rgb, p.flame_color),
+                                p.flame_morphology)
+        regions = self.tracker.update(cand, frame)
+        n = p.growth.frames
+        for r in regions:
+            if r.id in self.confirmed or r.age == 0:
+                continue
+            h = r.history
+            if r.age <= n:
+                c = growth_counts(cand, r.birth_box, r.age)
+                for k, v in c.items():
+                    h[k] = h.get(k, 0) + v
+            if self._gray_prev is not None and r.age <= p.flow.frames:
+                f = mean_flow(self._gray_prev, gray, r.mask, p.flow)
+                if f is not None:
+                    if "f0" not in h:
+                        h["f0"] = f
+                    else:
+                        h.setdefault("flows", []).append(f - h["f0"])
+            if r.age == max(n, p.flow.frames):
+                up = h.get("up", 0)
+                grows_up = up > max(h.get("down", 0), h.get("left", 0), h.get("right", 0))
+                flows = h.get("flows", [])
+                fv = float(np.mean(flows)) if flows else 0.0  # Eq. 2.6
+                h["fv"] = fv
+                if grows_up and fv > p.flow.growth_threshold:
+                    self.confirmed.add(r.id)
+        live = {r.id for r in regions}
+        self.confirmed &= live
+        self._gray_prev = gray
+        return cand, [r.id for r in regions if r.id in self.confirmed], regions
+
+
+class SmokeStream:
+    """The smoke pipeline on balanced frames at the analysis size."""
+
+    def __init__(self, params: QuickBlazeParams) -> None:
+        self.p = params
+        self.tracker = RegionTracker()
+        self._hist: list[NDArray[np.float32]] = []
+        self._rgb_prev: NDArray[np.uint8] | None = None
+        self.background: NDArray[np.float32] | None = None
+        self.confirmed: set[int] = set()
+
+    def step(self, rgb: NDArray[np.uint8], frame: int) -> tuple[NDArray[np.bool_], list[int],
+                                                                 list]:
+        """Candidate mask, confirmed region ids and live regions for this frame."""
+        p = self.p
+        i = _intensity(rgb)
+        if self.background is None:
+            self.background = i.copy()  # static background: the first frame
+        if len(self._hist) < 2:
+            moving = np.zeros(i.shape, bool)
+        else:
+            moving = motion_map(i, self._hist[-1], self._hist[-2], self.background,
+                                p.motion.smoke_threshold)
+        self._hist = (self._hist + [i])[-2:]
+        cand = moving & smoke_color_mask(rgb, p.smoke_color)
+        if self._rgb_prev is not None:  # absolute colour change below C_max
+            change = np.abs(rgb.astype(np.int16) - self._rgb_prev.astype(np.int16))
+            cand &= np.all(change < p.turbulence.max_color_change, axis=2)
+        self._rgb_prev = rgb
+        cand = smoke_morphology(cand, p.smoke_morphology)
+        regions = self.tracker.update(cand, frame)
+        t = p.turbulence
+        for r in regions:
+            if r.id in self.confirmed:
+                continue
+            omega, _, area = irregularity(r.mask)
+            h = r.history
+            if "omega" in h:
+                h.setdefault("domega", []).append(omega - h["omega"])
+            h["omega"] = omega
+            d = h.get("domega", [])
+            if len(d) >= t.window_frames:
+                if sum(d[-t.window_frames:]) > t.omega_threshold and area > t.min_area_px:
+                    self.confirmed.add(r.id)
+        self.confirmed &= {r.id for r in regions}
+        return cand, [r.id for r in regions if r.id in self.confirmed], regions
+
+
+class QuickBlaze:
+    """QuickBlaze: colour balance, then the flame and smoke streams.
+
+    Parameters
+    ----------
+    params : QuickBlazeParams
+    streams : tuple of {"flame", "smoke"}
+        Both for QuickBlaze; one for the single-stream detectors.
+    """
+
+    def __init__(self, params: QuickBlazeParams | None = None,
+                 streams: tuple[str, ...] = ("flame", "smoke")) -> None:
+        self.params = params or QuickBlazeParams()
+        bad = set(streams) - {"flame", "smoke"}
+        if bad or not streams:
+            raise ValidationError(f"streams: expected 'flame' and/or 'smoke', got {streams}")
+        self.flame = FlameStream(self.params) if "flame" in streams else None
+        self.smoke = SmokeStream(self.params) if "smoke" in streams else None
+        self.frame = 0
+        self._size: tuple[int, int] | None = None
+
+    def step(self, rgb: NDArray[np.uint8]) -> FireFrameResult:
+        """Process one frame (any size; all frames of a video must have the same size)."""
+        t0 = time.perf_counter()
+        if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
+                rgb.shape[2] != 3 or rgb.size == 0:
+            raise ValidationError(f"frame: expected a non-empty (H, W, 3) uint8 RGB image, got "
+                                  f"{getattr(rgb, 'shape', None)} "
+                                  f"{getattr(rgb, 'dtype', type(rgb).__name__)}")
+        h, w = rgb.shape[:2]
+        if self._size is None:
+            self._size = (w, h)
+        elif (w, h) != self._size:
+            raise ValidationError(f"frame {self.frame} is {w}x{h}, earlier frames are "
+                                  f"{self._size[0]}x{self._size[1]}")
+        aw, ah = self.params.analysis_size
+        small = rgb if (w, h) == (aw, ah) else cv2.resize(rgb, (aw, ah),
+                                                          interpolation=cv2.INTER_AREA)
+        if self.params.color_balance:
+            small = gray_world(small)
+        sx, sy = w / aw, h / ah
+        regions: list[FireRegion] = []
+        fc = sc = None
+        for kind, stream in (("flame", self.flame), ("smoke", self.smoke)):
+            if stream is None:
+                continue
+            cand, confirmed, live = stream.step(small, self.frame)
+            if kind == "flame":
+                fc = cand
+            else:
+                sc = cand
+            for r in live:
+                if r.id in confirmed:
+                    b = r.box
+                    regions.append(FireRegion(BoundingBox(b.x * sx, b.y * sy, b.w * sx,
+                                                          b.h * sy), kind, r.id))  # type: ignore
+        self.frame += 1
+        return FireFrameResult(bool(regions), regions, fc, sc,
+                               1000 * (time.perf_counter() - t0))
+
+
+def mongkol_detector(params: QuickBlazeParams | None = None) -> QuickBlaze:
+    """The flame stream alone (the chapter's "Mongkol" method)."""
+    return QuickBlaze(params, ("flame",))
+
+
+def anton_detector(params: QuickBlazeParams | None = None) -> QuickBlaze:
+    """The smoke stream alone (the chapter's "Anton" method)."""
+    return QuickBlaze(params, ("smoke",))
