@@ -179,13 +179,13 @@ def gray_world(rgb: NDArray[np.uint8], min_mean: float = 1.0) -> NDArray[np.uint
     an absent channel) is left unscaled rather than divided by almost zero.
     """
     _check_rgb("rgb", rgb)
-    means = rgb.reshape(-1, 3).mean(axis=0)
+    means = np.array(cv2.mean(rgb)[:3])
     gray = float(means.mean())
     if gray < min_mean:
         return rgb.copy()
     scale = np.where(means >= min_mean, gray / np.maximum(means, 1e-9), 1.0)
-    out = rgb.astype(np.float32) * scale.astype(np.float32)
-    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    # per-channel scaling with saturation at 255 (cv2.multiply saturates and rounds)
+    return cv2.transform(rgb, np.diag(scale).astype(np.float32))  # saturates at 255
 
 
 def motion_map(i0: NDArray, i1: NDArray, i2: NDArray, background: NDArray,
@@ -210,41 +210,37 @@ def update_flame_background(background: NDArray[np.float32], threshold: NDArray[
     VSAM model the equation comes from): ``B <- alpha B + (1 - alpha) I`` and
     ``T <- alpha T + (1 - alpha) |I - B|`` where the pixel is not moving, unchanged elsewhere.
     """
-    i = intensity.astype(np.float32)
-    still = ~moving
-    b = background.copy()
-    b[still] = alpha * background[still] + (1 - alpha) * i[still]
-    t = threshold.copy()
-    t[still] = alpha * threshold[still] + (1 - alpha) * np.abs(i[still] - b[still])
-    return b, t
+    i = intensity.astype(np.float32, copy=False)
+    b = np.where(moving, background, alpha * background + (1 - alpha) * i).astype(np.float32)
+    t = np.where(moving, threshold, alpha * threshold + (1 - alpha) * np.abs(i - b))
+    return b, t.astype(np.float32)
 
 
 def hsi_saturation(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
     """HSI saturation ``1 - 3 min(R, G, B) / (R + G + B)`` in [0, 1] (0 for black)."""
-    x = rgb.astype(np.float32)
-    s = x.sum(axis=2)
-    return np.where(s > 0, 1.0 - 3.0 * x.min(axis=2) / np.maximum(s, 1e-6), 0.0).astype(
-        np.float32)
+    r, g, b = (c.astype(np.float32) for c in cv2.split(rgb))
+    s = r + g + b
+    m = np.minimum(np.minimum(r, g), b)
+    return np.where(s > 0, 1.0 - 3.0 * m / np.maximum(s, 1e-6), 0.0).astype(np.float32)
 
 
 def flame_color_mask(rgb: NDArray[np.uint8], p: FlameColorParams) -> NDArray[np.bool_]:
     """2.2.3: ``R >= G > B``, ``R > R_T``, ``S >= (255 - R) S_T / R_T`` and ``I > I_T``."""
-    r = rgb[..., 0].astype(np.int16)
-    g = rgb[..., 1].astype(np.int16)
-    b = rgb[..., 2].astype(np.int16)
-    s = hsi_saturation(rgb)
-    intensity = (r + g + b) / 3.0
-    return ((r >= g) & (g > b) & (r > p.red_threshold)
-            & (s >= (255 - r) * p.saturation_threshold / p.red_threshold)
-            & (intensity > p.intensity_threshold))
+    r, g, b = (c.astype(np.float32) for c in cv2.split(rgb))
+    total = r + g + b
+    # S = 1 - 3 min / (R + G + B) >= (255 - R) S_T / R_T, written without the division
+    k = p.saturation_threshold / p.red_threshold
+    m = np.minimum(np.minimum(r, g), b)
+    sat_ok = (total - 3.0 * m) >= k * (255.0 - r) * total
+    return ((r >= g) & (g > b) & (r > p.red_threshold) & sat_ok & (total > total.dtype.type(
+        3 * p.intensity_threshold)) & (total > 0))
 
 
 def smoke_color_mask(rgb: NDArray[np.uint8], p: SmokeColorParams) -> NDArray[np.bool_]:
     """2.2.3 (Celik et al. 2007): ``|R - G|, |G - B|, |R - B| < T``."""
-    x = rgb.astype(np.int16)
+    r, g, b = cv2.split(rgb)
     t = p.channel_difference
-    return ((np.abs(x[..., 0] - x[..., 1]) < t) & (np.abs(x[..., 1] - x[..., 2]) < t)
-            & (np.abs(x[..., 0] - x[..., 2]) < t))
+    return ((cv2.absdiff(r, g) < t) & (cv2.absdiff(g, b) < t) & (cv2.absdiff(r, b) < t))
 
 
 def _vertical_element(n: int) -> NDArray[np.uint8]:
@@ -330,29 +326,42 @@ class RegionTracker:
     def __init__(self) -> None:
         self.regions: list[TrackedRegion] = []
         self._next = 0
+        self._prev_ids: NDArray[np.int32] | None = None
 
     def update(self, mask: NDArray[np.bool_], frame: int) -> list[TrackedRegion]:
         """Associate this frame's components; returns the live regions."""
         n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+        # overlaps of this frame's components with the previous regions, in one pass
+        prev = self._prev_ids
+        owner_of: dict[int, int] = {}
+        if prev is not None and n > 1:
+            both = (labels > 0) & (prev >= 0)
+            if both.any():
+                pairs = np.unique(labels[both].astype(np.int64) * (1 << 20) + prev[both])
+                for code in pairs.tolist():
+                    k, rid = code >> 20, code & ((1 << 20) - 1)
+                    owner_of.setdefault(k, rid)  # first (lowest id) previous region wins
+        by_id = {r.id: r for r in self.regions}
         live: list[TrackedRegion] = []
         used: set[int] = set()
+        ids = np.full(labels.shape, -1, np.int32)
         for k in range(1, n):
-            comp = labels == k
-            owner = None
-            for r in self.regions:
-                if r.id not in used and np.any(comp & r.mask):
-                    owner = r
-                    break
-            if owner is None:
-                x, y, w, h = (float(v) for v in stats[k, :4])
-                owner = TrackedRegion(self._next, frame, BoundingBox(x, y, w, h), comp)
-                self._next += 1
-            else:
+            x, y, w, h, _ = (int(v) for v in stats[k])
+            comp = np.zeros(labels.shape, bool)
+            comp[y:y + h, x:x + w] = labels[y:y + h, x:x + w] == k
+            rid = owner_of.get(k)
+            if rid is not None and rid in by_id and rid not in used:
+                owner = by_id[rid]
                 owner.mask = comp
                 owner.age += 1
+            else:
+                owner = TrackedRegion(self._next, frame, BoundingBox(x, y, w, h), comp)
+                self._next += 1
             used.add(owner.id)
             live.append(owner)
+            ids[y:y + h, x:x + w][comp[y:y + h, x:x + w]] = owner.id
         self.regions = live
+        self._prev_ids = ids
         return live
 
 
@@ -393,12 +402,19 @@ def mean_flow(prev_gray: NDArray[np.uint8], gray: NDArray[np.uint8], mask: NDArr
     Average pyramidal Lucas-Kanade flow magnitude of Shi-Tomasi features in ``mask``, or None
     when no feature is found or tracked.
     """
-    pts = cv2.goodFeaturesToTrack(prev_gray, p.max_corners, p.quality, p.min_distance_px,
-                                  mask=mask.astype(np.uint8))
+    ys, xs = np.nonzero(mask)
+    if ys.size == 0:
+        return None
+    h, w = mask.shape
+    m = 12  # room for the flow window and two pyramid levels
+    x0, y0 = max(0, int(xs.min()) - m), max(0, int(ys.min()) - m)
+    x1, y1 = min(w, int(xs.max()) + 1 + m), min(h, int(ys.max()) + 1 + m)
+    a, b = prev_gray[y0:y1, x0:x1], gray[y0:y1, x0:x1]
+    pts = cv2.goodFeaturesToTrack(a, p.max_corners, p.quality, p.min_distance_px,
+                                  mask=mask[y0:y1, x0:x1].astype(np.uint8))
     if pts is None or len(pts) == 0:
         return None
-    nxt, status, _ = cv2.calcOpticalFlowPyrLK(prev_gray, gray, pts, None, winSize=(9, 9),
-                                              maxLevel=2)
+    nxt, status, _ = cv2.calcOpticalFlowPyrLK(a, b, pts, None, winSize=(9, 9), maxLevel=2)
     ok = status.ravel() == 1
     if not ok.any():
         return None

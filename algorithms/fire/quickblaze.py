@@ -106,7 +106,8 @@ class FireFrameResult:
 
 
 def _intensity(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
-    return rgb.astype(np.float32).mean(axis=2)
+    """HSI intensity ``(R + G + B) / 3`` as float32."""
+    return cv2.transform(rgb, np.full((1, 3), 1.0 / 3.0, np.float32)).astype(np.float32)
 
 
 class FlameStream:
