@@ -11,11 +11,11 @@ videos; the synthetic benchmark set is not built yet, so the real clips stand in
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 from pathlib import Path
+
+from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 
 from algorithms.fire.quickblaze import QuickBlaze
 from recordings.video import VideoReader
@@ -42,17 +42,12 @@ def main() -> None:
     ap.add_argument("--out")
     args = ap.parse_args()
     clips = sorted(p for p in Path(args.clips).iterdir() if p.suffix in (".mp4", ".avi"))
-    res = {"machine": f"{platform.node()} {platform.machine()}", "analysis_size": "320x240",
+    res = {"machine": machine(), "analysis_size": "320x240",
            "fps": {p.name: round(clip_fps(p), 1) for p in clips}}
     v = list(res["fps"].values())
     res["median_fps"] = statistics.median(v) if v else None
     res["worst_fps"] = min(v) if v else None
-    text = json.dumps(res, indent=2)
-    print(text)
-    if args.out:
-        from recordings.atomic import write_text_atomic
-
-        write_text_atomic(args.out, text + "\n")
+    emit(res, args.out)
 
 
 if __name__ == "__main__":

@@ -10,13 +10,13 @@ rig) and a scene of 12 free boxes resting in contact on a floor, at the default 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 import time
 
 import mujoco
 import numpy as np
+from _report import emit  # noqa: E402  (benchmarks/ helper)
 
 from sim.orbit_scene import OrbitSceneParams, build_orbit_scene, look_at
 from sim.render import Renderer, RenderOptions
@@ -78,12 +78,7 @@ def main() -> None:
     boxes = contact_scene()
     res["physics_step_12_boxes_in_contact"] = per_step_us(boxes)
     res["physics_step_12_boxes_in_contact"]["ncon"] = int(boxes.data.ncon)
-    text = json.dumps(res, indent=2)
-    print(text)
-    if args.out:
-        from recordings.atomic import write_text_atomic
-
-        write_text_atomic(args.out, text + "\n")
+    emit(res, args.out)
 
 
 if __name__ == "__main__":

@@ -13,11 +13,10 @@ Goal (issue 3): rendered <= 60 s wall time for the 60 s flight; physics >= 50x r
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import time
 
 import numpy as np
+from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 
 from scenarios.pursuit import make_pursuer, world_params
 from scenarios.registry import resolve
@@ -71,16 +70,11 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--out")
     args = ap.parse_args()
-    res = {"machine": f"{platform.node()} {platform.machine()}",
+    res = {"machine": machine(),
            "rendered_640x480_20fps": flight(args.duration, True),
            "box_sensor_flight": flight(args.duration, False),
            "physics_only": physics_only(args.duration)}
-    text = json.dumps(res, indent=2)
-    print(text)
-    if args.out:
-        from recordings.atomic import write_text_atomic
-
-        write_text_atomic(args.out, text + "\n")
+    emit(res, args.out)
 
 
 if __name__ == "__main__":

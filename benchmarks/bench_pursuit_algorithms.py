@@ -13,12 +13,11 @@ Run: ``python benchmarks/bench_pursuit_algorithms.py [--seconds 20] [--out FILE.
 from __future__ import annotations
 
 import argparse
-import json
-import platform
 import statistics
 import time
 
 import numpy as np
+from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 
 from algorithms.localization.filterpy_ekf import FilterpyJointEkf
 from algorithms.localization.joint_ekf import CameraMount, JointEkf, JointEkfParams
@@ -73,16 +72,11 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--out")
     args = ap.parse_args()
-    res = {"machine": f"{platform.node()} {platform.machine()}",
+    res = {"machine": machine(),
            "tracker": tracker_timing(args.seconds),
            "joint_ekf_numpy": ekf_timing(JointEkf),
            "joint_ekf_filterpy_update": ekf_timing(FilterpyJointEkf)}
-    text = json.dumps(res, indent=2)
-    print(text)
-    if args.out:
-        from recordings.atomic import write_text_atomic
-
-        write_text_atomic(args.out, text + "\n")
+    emit(res, args.out)
 
 
 if __name__ == "__main__":
