@@ -36,6 +36,7 @@ RUNNERS: dict[str, str] = {
     "pursuit": "scenarios.pursuit",
     "pursuit_fit": "scenarios.pursuit_fit",
     "pursuit_experiment1": "scenarios.pursuit_experiment1",
+    "fire_benchmark": "scenarios.fire_benchmark",
 }
 
 

@@ -17,6 +17,7 @@ SMALL = {
     "pursuit_fit": ["training_seeds=[1001]", "noise_levels=[0.1]", "flight.duration_s=2",
                     "max_iterations=1"],
     "pursuit_experiment1": ["noise_levels=[0.0]", "seeds=2", "flight.duration_s=3"],
+    "fire_benchmark": ["set=calibration", "duration_s=2.0", "fps=8.0"],
 }
 
 SCENARIOS = sorted(library())
