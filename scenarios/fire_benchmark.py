@@ -148,7 +148,9 @@ def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
     for i, (spec, kind) in enumerate(specs):
         frames, truth = generate(spec, ctx.seed * 1000 + i, background=backgrounds[spec.background])
         row: dict = {"video": spec.name, "kind": kind, "frames": len(frames),
-                     "truth_first_frame": truth.first_fire_frame}
+                     "truth_first_frame": truth.first_fire_frame,
+                     "truth_flame_pixels": int(truth.flame_masks.sum()),
+                     "truth_smoke_pixels": int(truth.smoke_masks.sum())}
         for d in config.detectors:
             det = QuickBlaze(params, DETECTORS[d])
             first, flagged, shown = None, 0, None
