@@ -37,6 +37,7 @@ RUNNERS: dict[str, str] = {
     "pursuit_fit": "scenarios.pursuit_fit",
     "pursuit_experiment1": "scenarios.pursuit_experiment1",
     "fire_benchmark": "scenarios.fire_benchmark",
+    "fire_calibrate": "scenarios.fire_calibrate",
 }
 
 

@@ -1,6 +1,34 @@
-# QuickBlaze parameters: Table 2.1's values (not yet calibrated on fire-calibration).
-motion: {flame_initial_threshold: 40.0, smoke_threshold: 40.0, alpha: 0.02}
-flame_color: {red_threshold: 230, saturation_threshold: 0.7, intensity_threshold: 150}
-smoke_color: {channel_difference: 10}
-flow: {growth_threshold: 10.0, frames: 8}
-turbulence: {max_color_change: 60, omega_threshold: 2.0, window_frames: 3, min_area_px: 100.0}
+# QuickBlaze parameters calibrated by fire-calibrate on the calibration set only
+# (fire-calibrate, seed 1: flame stream detects both calibration fires, mean delay 65.5 frames,
+# no balloon alarm; no grid point made the smoke stream confirm the calibration smoke)
+color_balance: false
+motion:
+  flame_initial_threshold: 40.0
+  smoke_threshold: 40.0
+  alpha: 0.02
+flame_color:
+  red_threshold: 200
+  saturation_threshold: 0.7
+  intensity_threshold: 120
+smoke_color:
+  channel_difference: 10
+flame_morphology:
+  close_size: 5
+  open_size: 3
+  min_perimeter_px: 16.0
+smoke_morphology:
+  size: 3
+  min_perimeter_px: 16.0
+growth:
+  frames: 8
+flow:
+  growth_threshold: 0.0
+  frames: 8
+  max_corners: 50
+  quality: 0.01
+  min_distance_px: 2.0
+turbulence:
+  max_color_change: 60
+  omega_threshold: 2.0
+  window_frames: 3
+  min_area_px: 100.0

@@ -18,6 +18,10 @@ SMALL = {
                     "max_iterations=1"],
     "pursuit_experiment1": ["noise_levels=[0.0]", "seeds=2", "flight.duration_s=3"],
     "fire_benchmark": ["set=calibration", "duration_s=2.0", "fps=8.0"],
+    "fire_calibrate": ["duration_s=2.0", "fps=8.0", "color_balance=[false]",
+                       "red_threshold=[200]", "intensity_threshold=[120]",
+                       "flow_growth_threshold=[0.0]", "smoke_threshold=[40.0]",
+                       "omega_threshold=[2.0]"],
 }
 
 SCENARIOS = sorted(library())

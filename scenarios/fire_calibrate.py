@@ -1,0 +1,136 @@
+"""``fire-calibrate``: tune QuickBlaze on the calibration set only, then freeze the result.
+
+As the chapter did by hand (2.3), parameters are chosen on the calibration videos (two fires and
+an orange-balloon distractor) and then used unchanged on the benchmark. The flame and smoke
+streams are independent, so each is searched over its own grid (the values below) by the same
+rule: every fire video must be detected, no distractor frame may be flagged, and among those
+settings the smallest mean detection delay wins (ties: the setting closest to Table 2.1).
+Writes ``quickblaze.yaml``; copy it to ``scenarios/params/quickblaze.yaml`` to freeze it.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import yaml
+
+from algorithms.fire.quickblaze import QuickBlaze, QuickBlazeParams
+from scenarios.config import to_dict
+from scenarios.fire_benchmark import load_quickblaze_params, video_specs
+from scenarios.runner import RunContext, RunOutcome
+
+__all__ = ["CONFIG", "FireCalibrationConfig", "run"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class FireCalibrationConfig:
+    """Grid of the search (each list is one parameter's candidate values)."""
+
+    duration_s: float = 10.0
+    fps: float = 15.0
+    color_balance: list[bool] = field(default_factory=lambda: [True, False])
+    red_threshold: list[int] = field(default_factory=lambda: [200, 215, 230])
+    intensity_threshold: list[int] = field(default_factory=lambda: [120, 150])
+    flow_growth_threshold: list[float] = field(default_factory=lambda: [0.0, 0.25, 0.5, 10.0])
+    smoke_threshold: list[float] = field(default_factory=lambda: [20.0, 40.0])
+    omega_threshold: list[float] = field(default_factory=lambda: [0.25, 0.5, 1.0, 2.0])
+
+
+CONFIG = FireCalibrationConfig
+
+
+def _score(params: QuickBlazeParams, streams: tuple[str, ...], videos: list) -> dict:
+    delays, missed, flagged = [], 0, 0
+    for kind, frames, first in videos:
+        det = QuickBlaze(params, streams)
+        found = None
+        for k, f in enumerate(frames):
+            if det.step(f).alarm:
+                if kind == "distractor":
+                    flagged += 1
+                elif found is None:
+                    found = k
+                    break
+        if kind != "distractor":
+            if found is None:
+                missed += 1
+            else:
+                delays.append(found - first)
+    return {"missed": missed, "flagged": flagged,
+            "mean_delay": float(np.mean(delays)) if delays else None}
+
+
+def run(config: FireCalibrationConfig, ctx: RunContext) -> RunOutcome:
+    """Search both streams' grids on the calibration set."""
+    from sim.fire_video import generate, render_background
+
+    t0 = time.perf_counter()
+    specs = video_specs("calibration", ctx.rng(0), config.duration_s, config.fps)
+    bgs = {k: render_background(k, (320, 240), ctx.seed)  # type: ignore[arg-type]
+           for k in {s.background for s, _ in specs}}
+    videos, described = [], []
+    for i, (spec, kind) in enumerate(specs):
+        frames, truth = generate(spec, ctx.seed * 1000 + i, background=bgs[spec.background])
+        videos.append((kind, [f.rgb for f in frames], truth.first_fire_frame))
+        described.append({"video": spec.name, "truth_first_frame": truth.first_fire_frame,
+                          "truth_flame_pixels": int(truth.flame_masks.sum()),
+                          "truth_smoke_pixels": int(truth.smoke_masks.sum())})
+    base = load_quickblaze_params("default")
+    table = QuickBlazeParams()
+
+    def distance(p: QuickBlazeParams) -> float:  # closeness to Table 2.1, for ties
+        return (abs(p.flame_color.red_threshold - table.flame_color.red_threshold) / 30
+                + abs(p.flame_color.intensity_threshold
+                      - table.flame_color.intensity_threshold) / 30
+                + abs(p.flow.growth_threshold - table.flow.growth_threshold) / 10
+                + abs(p.motion.smoke_threshold - table.motion.smoke_threshold) / 20
+                + abs(p.turbulence.omega_threshold - table.turbulence.omega_threshold) / 2
+                + (p.color_balance != table.color_balance))
+
+    trials: dict[str, list] = {"flame": [], "smoke": []}
+    for cb, rt, it, ft in itertools.product(config.color_balance, config.red_threshold,
+                                            config.intensity_threshold,
+                                            config.flow_growth_threshold):
+        p = replace(base, color_balance=cb,
+                    flame_color=replace(base.flame_color, red_threshold=rt,
+                                        intensity_threshold=it),
+                    flow=replace(base.flow, growth_threshold=ft))
+        trials["flame"].append((p, _score(p, ("flame",), videos)))
+        ctx.progress(len(trials["flame"]), 0, "flame grid")
+    for cb, tau, om in itertools.product(config.color_balance, config.smoke_threshold,
+                                         config.omega_threshold):
+        p = replace(base, color_balance=cb, motion=replace(base.motion, smoke_threshold=tau),
+                    turbulence=replace(base.turbulence, omega_threshold=om))
+        trials["smoke"].append((p, _score(p, ("smoke",), videos)))
+        ctx.progress(len(trials["smoke"]), 0, "smoke grid")
+
+    def best(entries: list) -> tuple:
+        ok = [(p, s) for p, s in entries if s["missed"] == 0 and s["flagged"] == 0]
+        pool = ok or [(p, s) for p, s in entries if s["flagged"] == 0] or entries
+        return min(pool, key=lambda e: (e[1]["missed"], e[1]["mean_delay"] or 1e9,
+                                        distance(e[0]))), bool(ok)
+
+    (pf, sf), flame_ok = best(trials["flame"])
+    (ps, ss), smoke_ok = best(trials["smoke"])
+    # one balance setting serves both streams: the flame stream's choice is kept (the smoke
+    # stream's score with it is what metrics.json reports when they differ)
+    chosen = replace(pf, motion=replace(pf.motion, smoke_threshold=ps.motion.smoke_threshold),
+                     turbulence=ps.turbulence)
+    d = to_dict(chosen)
+    d.pop("analysis_size", None)
+    text = ("# QuickBlaze parameters calibrated by fire-calibrate on the calibration set only\n"
+            + yaml.safe_dump(d, sort_keys=False))
+    from recordings.atomic import write_text_atomic
+
+    write_text_atomic(ctx.out_dir / "quickblaze.yaml", text)
+    ctx.timings["search_s"] = time.perf_counter() - t0
+    metrics = {"flame": {**sf, "all_rules_met": flame_ok}, "smoke": {**ss, "all_rules_met":
+                                                                      smoke_ok},
+               "chosen": d, "trials": {k: len(v) for k, v in trials.items()},
+               "videos": described}
+    report = ("Chosen parameters in `quickblaze.yaml` (flame stream: "
+              f"{sf}; smoke stream: {ss}).")
+    return RunOutcome(metrics, report, [])  # a search: its rules are reported, not checked
