@@ -128,7 +128,10 @@ def _cmd_fire(args: argparse.Namespace) -> int:
     progress, close = _progress_bar()
     out = args.out or "runs/fire"
     try:
+        from scenarios.fire_benchmark import load_quickblaze_params
+
         ev = run_fire(args.source, out_dir=out, detector=args.detector,
+                      params=load_quickblaze_params(args.params or "default"),
                       write_video=not args.no_video, progress=progress)
     finally:
         close()
@@ -178,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("source", help="video file or camera URL")
     s.add_argument("--detector", choices=["quickblaze", "flame", "smoke"], default="quickblaze")
     s.add_argument("--no-video", action="store_true", help="skip the annotated video")
+    s.add_argument("--params", help="QuickBlaze parameter YAML (default: the calibrated one)")
     s.add_argument("--out", help="output folder (default runs/fire)")
     s.set_defaults(func=_cmd_fire)
     s = sub.add_parser("demo", help=f"run the default scenario ({DEMO_SCENARIO})")

@@ -36,9 +36,16 @@ def run_fire(source: str | Path, *, out_dir: str | Path = "runs/fire",
              detector: Literal["quickblaze", "flame", "smoke"] = "quickblaze",
              params: QuickBlazeParams | None = None, write_video: bool = True,
              progress: object = None) -> dict:
-    """Run a detector over a video; returns the ``events.json`` content."""
+    """Run a detector over a video; returns the ``events.json`` content.
+
+    ``params`` defaults to the calibrated file ``scenarios/params/quickblaze.yaml``.
+    """
     streams = {"quickblaze": ("flame", "smoke"), "flame": ("flame",),
                "smoke": ("smoke",)}[detector]
+    if params is None:  # the frozen, calibrated parameters (scenarios/params/quickblaze.yaml)
+        from scenarios.fire_benchmark import load_quickblaze_params
+
+        params = load_quickblaze_params()
     det = QuickBlaze(params, streams)
     reader = VideoReader(source)
     flags: list[int] = []
