@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -128,29 +129,46 @@ def video_specs(which: str, rng: np.random.Generator, duration_s: float, fps: fl
     return specs
 
 
-def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
-    """Generate the set, run the detectors, tabulate."""
+def generate_set(which: str, ctx: RunContext, duration_s: float, fps: float) -> Iterator[tuple]:
+    """``(spec, kind, frames, truth)`` of each video of a set, one at a time.
+
+    The specs come from ``ctx.rng(0)``, video ``i`` is generated with seed ``seed * 1000 + i``,
+    and each background kind is rendered once, when first needed.
+    """
     from sim.fire_video import generate, render_background
 
+    backgrounds: dict[str, np.ndarray] = {}
+    for i, (spec, kind) in enumerate(video_specs(which, ctx.rng(0), duration_s, fps)):
+        if spec.background not in backgrounds:
+            backgrounds[spec.background] = render_background(spec.background, (320, 240),
+                                                             ctx.seed)
+        frames, truth = generate(spec, ctx.seed * 1000 + i,
+                                 background=backgrounds[spec.background])
+        yield spec, kind, frames, truth
+
+
+def truth_summary(spec: object, truth: object) -> dict:
+    """What the truth of one video is, for metrics.json."""
+    return {"video": spec.name, "truth_first_frame": truth.first_fire_frame,  # type: ignore
+            "truth_flame_pixels": int(truth.flame_masks.sum()),  # type: ignore[attr-defined]
+            "truth_smoke_pixels": int(truth.smoke_masks.sum())}  # type: ignore[attr-defined]
+
+
+def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
+    """Generate the set, run the detectors, tabulate."""
     for d in config.detectors:
         if d not in DETECTORS:
             raise ConfigError(f"config.detectors: unknown detector {d!r}; choose from "
                               f"{sorted(DETECTORS)}")
     params = load_quickblaze_params(config.params)
-    rng = ctx.rng(0)
-    specs = video_specs(config.set, rng, config.duration_s, config.fps)
-    backgrounds = {kind: render_background(kind, (320, 240), ctx.seed)  # type: ignore[arg-type]
-                   for kind in ("room", "warehouse", "yard", "night")}
+    n_videos = len(video_specs(config.set, ctx.rng(0), config.duration_s, config.fps))
     rows = []
     busy = {d: 0.0 for d in config.detectors}
     frames_done = 0
     examples = []
-    for i, (spec, kind) in enumerate(specs):
-        frames, truth = generate(spec, ctx.seed * 1000 + i, background=backgrounds[spec.background])
-        row: dict = {"video": spec.name, "kind": kind, "frames": len(frames),
-                     "truth_first_frame": truth.first_fire_frame,
-                     "truth_flame_pixels": int(truth.flame_masks.sum()),
-                     "truth_smoke_pixels": int(truth.smoke_masks.sum())}
+    sets = generate_set(config.set, ctx, config.duration_s, config.fps)
+    for i, (spec, kind, frames, truth) in enumerate(sets):
+        row: dict = {**truth_summary(spec, truth), "kind": kind, "frames": len(frames)}
         for d in config.detectors:
             det = QuickBlaze(params, DETECTORS[d])
             first, flagged, shown = None, 0, None
@@ -168,7 +186,7 @@ def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
                 examples.append((spec.name, *shown))
         frames_done += len(frames)
         rows.append(row)
-        ctx.progress(i + 1, len(specs), "videos")
+        ctx.progress(i + 1, n_videos, "videos")
     for d in config.detectors:
         ctx.timings[f"{d}_fps"] = frames_done / busy[d] if busy[d] > 0 else math.nan
     fire = [r for r in rows if r["kind"] != "distractor"]

@@ -19,7 +19,7 @@ import yaml
 
 from algorithms.fire.quickblaze import QuickBlaze, QuickBlazeParams
 from scenarios.config import to_dict
-from scenarios.fire_benchmark import load_quickblaze_params, video_specs
+from scenarios.fire_benchmark import generate_set, load_quickblaze_params, truth_summary
 from scenarios.runner import RunContext, RunOutcome
 
 __all__ = ["CONFIG", "FireCalibrationConfig", "run"]
@@ -65,19 +65,12 @@ def _score(params: QuickBlazeParams, streams: tuple[str, ...], videos: list) -> 
 
 def run(config: FireCalibrationConfig, ctx: RunContext) -> RunOutcome:
     """Search both streams' grids on the calibration set."""
-    from sim.fire_video import generate, render_background
-
     t0 = time.perf_counter()
-    specs = video_specs("calibration", ctx.rng(0), config.duration_s, config.fps)
-    bgs = {k: render_background(k, (320, 240), ctx.seed)  # type: ignore[arg-type]
-           for k in {s.background for s, _ in specs}}
     videos, described = [], []
-    for i, (spec, kind) in enumerate(specs):
-        frames, truth = generate(spec, ctx.seed * 1000 + i, background=bgs[spec.background])
+    for spec, kind, frames, truth in generate_set("calibration", ctx, config.duration_s,
+                                                   config.fps):
         videos.append((kind, [f.rgb for f in frames], truth.first_fire_frame))
-        described.append({"video": spec.name, "truth_first_frame": truth.first_fire_frame,
-                          "truth_flame_pixels": int(truth.flame_masks.sum()),
-                          "truth_smoke_pixels": int(truth.smoke_masks.sum())})
+        described.append(truth_summary(spec, truth))
     base = load_quickblaze_params("default")
     table = QuickBlazeParams()
 

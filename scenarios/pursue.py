@@ -141,8 +141,8 @@ def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str 
             raise ValidationError("odometry given but no camera intrinsics: pass --intrinsics "
                                   "fx,fy,cx,cy (or put camera.txt beside the video)")
     tracker: CamshiftTracker | None = None
-    others = {name: None for name in opencv_trackers()} if compare_opencv and gt else {}
     ctors = opencv_trackers()
+    others = {name: None for name in ctors} if compare_opencv and gt else {}
     rows, boxes, stamps, phases, times = [], [], [], [], []
     other_boxes: dict[str, list] = {n: [] for n in others}
     other_ms: dict[str, list] = {n: [] for n in others}

@@ -198,7 +198,7 @@ def run(config: RgbdOrbitConfig, ctx: RunContext) -> RunOutcome:
               and rgb_diff == 0 and reproj.size > 0
               and float(np.median(reproj)) <= chk.reprojection_median_tol_m)
     metrics["passed"] = bool(passed)
-    plots = [_plot_trajectory(ctx, truth, scene),
+    plots = [_plot_trajectory(ctx, truth),
              _plot_frames(ctx, frames, label_images, scene.labels)]
     ctx.timings["scenario_s"] = time.perf_counter() - t0
     report = "\n".join([
@@ -215,7 +215,7 @@ def run(config: RgbdOrbitConfig, ctx: RunContext) -> RunOutcome:
     return RunOutcome(metrics, report, plots, passed)
 
 
-def _plot_trajectory(ctx: RunContext, truth: Trajectory, scene: object) -> str:
+def _plot_trajectory(ctx: RunContext, truth: Trajectory) -> str:
     import matplotlib
 
     matplotlib.use("Agg")

@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from algorithms.types import Pose, euler_zyx_from_matrix, matrix_from_euler_zyx
+from algorithms.types import euler_zyx_from_matrix, matrix_from_euler_zyx
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
 
@@ -304,7 +304,3 @@ class ArDroneFirmware:
         else:
             d.xfrc_applied[self.body_id, :3] = 0.0
 
-    def pose(self) -> Pose:
-        """``world_from_body`` of the vehicle."""
-        return self.scene.body_pose(mujoco.mj_id2name(  # type: ignore[attr-defined]
-            self.scene.model, mujoco.mjtObj.mjOBJ_BODY, self.body_id))  # type: ignore[attr-defined]

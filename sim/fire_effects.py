@@ -144,11 +144,10 @@ class FlameEffect:
         rgb = np.zeros((h, w, 3), np.float32)
         alpha = np.zeros((h, w), np.float32)
         glow = np.zeros((h, w, 3), np.float32)
-        g = self.growth(t_s) if t_s >= self.params.ignition_s else 0.0
         if t_s < self.params.ignition_s:
             return rgb, alpha, glow
         p = self.params
-        g = max(g, 0.05)  # a just-lit flame is small, not absent
+        g = max(self.growth(t_s), 0.05)  # a just-lit flame is small, not absent
         flick = 1.0 + 0.15 * float(np.sum(np.sin(2 * math.pi * self._freqs * t_s
                                                  + self._phases))) / 4
         height = p.full_height_px * g * flick

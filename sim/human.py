@@ -290,7 +290,6 @@ class Walker:
             self._qadr[j] = int(m.jnt_qposadr[jid])
             self._vadr[j] = int(m.jnt_dofadr[jid])
         self.phase = 0.0
-        p0, v0 = path.state(0.0)
         d = path.waypoints_m[1] - path.waypoints_m[0]
         self.heading = math.atan2(d[1], d[0])
         self.turn_rate = turn_rate_rad_s
@@ -327,11 +326,3 @@ class Walker:
             d.qpos[self._qadr[j]] = q
             d.qvel[self._vadr[j]] = 0.0
 
-    def ground_state(self, t_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """True ground position and velocity (x, y) at ``t_s``."""
-        return self.path.state(t_s)
-
-    def centre_m(self, t_s: float) -> NDArray[np.float64]:
-        """World position of the target's centre (Eq. 3.14's target point)."""
-        pos, _ = self.path.state(t_s)
-        return np.array([pos[0], pos[1], 0.5 * self.params.height_m])

@@ -578,11 +578,9 @@ class PursuitWorld:
         return (x, y, 0.5 * self.params.person.height_m), (vx, vy, 0.0)
 
     def target_state(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Target centre and velocity in the world."""
-        t = self.time_s
-        pos, vel = self.target.ground_state(t)
-        return (np.array([pos[0], pos[1], 0.5 * self.params.person.height_m]),
-                np.array([vel[0], vel[1], 0.0]))
+        """Target centre and velocity in the world, as arrays."""
+        pos, vel = self.target_state_fast()
+        return np.array(pos), np.array(vel)
 
     def projected_box(self) -> tuple[BoundingBox | None, bool, NDArray[np.float64]]:
         """The target's bounding cylinder projected by Eq. 3.13.

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.types import CameraIntrinsics, Pose, quaternion_wxyz_from_matrix
+from algorithms.types import CameraIntrinsics, Pose
 from sim.errors import SceneError
 
 __all__ = [
@@ -105,14 +105,11 @@ class SceneBuilder:
 
     def add_checker_material(self, name: str, rgb1: Sequence[float], rgb2: Sequence[float], *,
                              repeat: tuple[float, float] = (1.0, 1.0), texture_size: int = 256,
-                             builtin: int = mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                             random_seed: int | None = None) -> str:
+                             builtin: int = mujoco.mjtBuiltin.mjBUILTIN_CHECKER) -> str:
         """Add a built-in 2-D texture (checker by default) and a material that uses it."""
         tex = self.spec.add_texture(name=f"{name}_tex", type=mujoco.mjtTexture.mjTEXTURE_2D,
                                     builtin=builtin, rgb1=list(rgb1), rgb2=list(rgb2),
                                     width=texture_size, height=texture_size)
-        if random_seed is not None:
-            tex.random = 0.3
         mat = self.spec.add_material(name=name, texrepeat=list(repeat))
         mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
         return name
@@ -285,7 +282,3 @@ def intrinsics_from_camera(model: mujoco.MjModel, cam_id: int, width: int,
         return CameraIntrinsics(width, height, fx, fy, cx, cy)
     return CameraIntrinsics.from_fovy(width, height, np.deg2rad(float(model.cam_fovy[cam_id])))
 
-
-def mujoco_quat_from_pose(pose: Pose) -> NDArray[np.float64]:
-    """MuJoCo's ``quat`` (w, x, y, z) of a pose's rotation."""
-    return quaternion_wxyz_from_matrix(pose.rotation)

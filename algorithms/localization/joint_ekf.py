@@ -400,7 +400,6 @@ class JointEkf:
         self.P: NDArray[np.float64] | None = None
         self.t_s: float | None = None
         self._odo: _Odometry | None = None
-        self._yaw0 = 0.0
         self.resets = 0
 
     @property
@@ -472,7 +471,6 @@ class JointEkf:
         self.x = np.zeros(N_STATE)
         self.x[0:3] = pt
         self.x[9:11] = robot[3:5]
-        self._yaw0 = self._odo.yaw if self._odo else 0.0
         self.P = np.zeros((N_STATE, N_STATE))
         self.P[0:6, 0:6] = _initial_target_covariance(box, j, p)
         self.t_s = t_s

@@ -42,7 +42,6 @@ def test_pursue_bad_inputs(flight, tmp_path, capsys):
         pursue(flight / "video.mp4", out_dir=tmp_path / "x")
     with pytest.raises(RecordingFormatError, match="no such video"):
         pursue(tmp_path / "none.mp4", init=parse_box("1,1,10,10"), out_dir=tmp_path / "x")
-    (flight.parent / "nocam").mkdir(exist_ok=True)
     with pytest.raises(ValidationError, match="expected x,y,w,h"):
         parse_box("1,2,3")
     assert main(["pursue", str(flight / "video.mp4"), "--init", "1,1,1,1"]) == 2
