@@ -2,7 +2,8 @@
 
 ``testbed list`` shows the scenarios; ``testbed show NAME`` their resolved configuration;
 ``testbed run NAME_OR_FILE [--seed N] [--set key.path=value ...] [--out DIR]`` runs one;
-``testbed demo`` runs the default scenario.
+``testbed demo`` runs the default scenario; ``testbed sweep NAME_OR_FILE`` runs a sweep of
+seeds x overrides x scenarios and ``testbed report SWEEP_DIR`` plots its metrics.
 """
 
 from __future__ import annotations
@@ -47,12 +48,19 @@ def _progress_bar() -> tuple[object, object]:
 
 def _cmd_list(args: argparse.Namespace) -> int:
     from scenarios.registry import library
+    from scenarios.sweep import sweep_library
 
     lib = library()
-    width = max((len(n) for n in lib), default=4)
+    sweeps = sweep_library()
+    width = max((len(n) for n in [*lib, *sweeps]), default=4)
+    print("scenarios (testbed run NAME):")
     for name, spec in lib.items():
         desc = " ".join(spec.description.split())
-        print(f"{name:<{width}}  [{', '.join(spec.tags)}]  {desc[:90]}")
+        print(f"  {name:<{width}}  [{', '.join(spec.tags)}]  {desc[:90]}")
+    print("sweeps (testbed sweep NAME):")
+    for name, sw in sweeps.items():
+        desc = " ".join(sw.description.split())
+        print(f"  {name:<{width}}  {desc[:100]}")
     return 0
 
 
@@ -143,6 +151,51 @@ def _cmd_fire(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from scenarios.sweep import resolve_sweep, run_sweep
+    from scenarios.sweep_report import write_report
+
+    sweep = resolve_sweep(args.sweep)
+    bar = tqdm(desc=f"sweep {sweep.name}", unit="run", file=sys.stderr, dynamic_ncols=True)
+    start = time.perf_counter()
+
+    def progress(done: int, failed: int, skipped: int, total: int, elapsed_s: float) -> None:
+        bar.total = total - skipped
+        bar.n = done + failed
+        bar.set_postfix_str(f"done {done}, failed {failed}, remaining "
+                            f"{total - skipped - done - failed}, skipped {skipped}, elapsed "
+                            f"{time.perf_counter() - start:.0f} s", refresh=True)
+
+    try:
+        summary = run_sweep(sweep, args.out, backend=args.backend, workers=args.workers,
+                            address=args.address, progress=progress)
+    finally:
+        bar.close()
+    line = (f"sweep {sweep.name}: {summary.total} runs ({summary.done} run, {summary.skipped} "
+            f"already complete, {summary.failed} failed) in {summary.elapsed_s:.1f} s; results: "
+            f"{summary.out_dir / 'results.csv'}")
+    if not args.no_report and summary.done + summary.skipped > 0:
+        line += f"; report: {write_report(summary.out_dir)}"
+    print(line)
+    if summary.failed:
+        print(f"testbed: {summary.failed} run(s) failed; errors in "
+              f"{summary.out_dir / 'errors'}", file=sys.stderr)
+    return 0 if summary.ok else 1
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from scenarios.sweep_report import plot_from_args, read_results, write_report
+
+    sweep, _ = read_results(args.sweep_dir)
+    path = write_report(args.sweep_dir, plot_from_args(args.x, args.metric or [], sweep))
+    print(f"report: {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and documentation)."""
     p = argparse.ArgumentParser(prog="testbed", description="Simulation-first testbed for "
@@ -184,6 +237,24 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", help="QuickBlaze parameter YAML (default: the calibrated one)")
     s.add_argument("--out", help="output folder (default runs/fire)")
     s.set_defaults(func=_cmd_fire)
+    s = sub.add_parser("sweep", help="run a sweep: scenarios x overrides x seeds")
+    s.add_argument("sweep", help="sweep name (testbed list) or sweep YAML file")
+    s.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local process pool (default) or Ray")
+    s.add_argument("--workers", type=int, help="worker processes / local Ray CPUs (default: "
+                   "every core)")
+    s.add_argument("--address", help="Ray cluster address (with --backend ray; default: a "
+                   "local instance, or RAY_ADDRESS)")
+    s.add_argument("--out", help="sweep folder (default runs/sweeps/NAME); an existing one is "
+                   "resumed")
+    s.add_argument("--no-report", action="store_true", help="skip writing report/")
+    s.set_defaults(func=_cmd_sweep)
+    s = sub.add_parser("report", help="plot a sweep's metrics against a swept parameter")
+    s.add_argument("sweep_dir", help="folder written by testbed sweep")
+    s.add_argument("--x", help="swept parameter for the x axis (default: the first swept)")
+    s.add_argument("--metric", action="append", help="metric column (repeatable; default: "
+                   "the sweep file's report section)")
+    s.set_defaults(func=_cmd_report)
     s = sub.add_parser("demo", help=f"run the default scenario ({DEMO_SCENARIO})")
     s.add_argument("--seed", type=int)
     s.add_argument("--out")

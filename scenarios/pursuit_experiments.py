@@ -4,6 +4,9 @@
   five of the sensor-correction baseline (eta, rho1..rho4), by gradient-based optimisation
   (L-BFGS-B on log-parameters, finite-difference gradients) of the mean RMSE over training
   flights whose seeds are disjoint from the evaluation seeds; writes ``joint_ekf.yaml``.
+- ``pursuit_localization``: one box-sensor flight at one odometry noise level and the three
+  methods' RMSE; the unit of ``testbed sweep`` studies (``scenarios/sweeps/experiment-1.yaml``
+  is Experiment I as a sweep over noise levels x seeds).
 - ``pursuit_experiment1``: Experiment I (Fig. 3.7): odometry noise 0-110 % at fixed box noise,
   several seeds per level; RMSE of the target position in the robot frame for the three
   methods with 95 % confidence intervals; at 15 % a paired t-test and the joint filter's
@@ -23,7 +26,7 @@ from algorithms.localization.joint_ekf import JointEkfParams
 from algorithms.localization.replay import METHODS, replay, rmse
 from scenarios.runner import RunContext, RunOutcome, save_figure
 
-__all__ = ["Experiment1Config", "FitConfig", "simulate_box_flight"]
+__all__ = ["Experiment1Config", "FitConfig", "LocalizationConfig", "simulate_box_flight"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -184,6 +187,82 @@ def fit_run(config: FitConfig, ctx: RunContext) -> RunOutcome:
     report = (f"Fitted parameters written to `{path.name}`; copy it to "
               "`scenarios/params/joint_ekf.yaml` to make it the default.")
     return RunOutcome(metrics, report, [plot])
+
+
+# --------------------------------------------------------------------------------------------
+# one flight
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, kw_only=True)
+class LocalizationConfig:
+    """Configuration of the ``pursuit_localization`` runner (one flight of Experiment I).
+
+    Attributes
+    ----------
+    odometry_noise_level : float
+        Odometry noise as a fraction of the true speed (Experiment I's x axis, 0-1.1).
+    flight : FlightSpec
+        The run's seed is the world seed, so seed ``s`` is the flight ``pursuit-experiment-1``
+        flies as its ``(s - seed)``-th flight per level.
+    ekf_params : str
+        Parameter file (``default``: the fitted one shipped with the testbed).
+    plot : bool
+        Draw the per-frame error of each method (off in large sweeps to save time).
+    """
+
+    odometry_noise_level: float = 0.15
+    flight: FlightSpec = field(default_factory=FlightSpec)
+    ekf_params: str = "default"
+    plot: bool = True
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.odometry_noise_level) and self.odometry_noise_level >= 0):
+            raise ValueError(f"odometry_noise_level: expected a non-negative number, got "
+                             f"{self.odometry_noise_level}")
+
+
+def localization_run(config: LocalizationConfig, ctx: RunContext) -> RunOutcome:
+    """Fly once, replay the three methods, report their RMSE (robot frame)."""
+    from scenarios.pursuit_eval import load_ekf_params, mount_for
+
+    joint, sensor = load_ekf_params(config.ekf_params)
+    t0 = time.perf_counter()
+    flight = simulate_box_flight(config.flight, ctx.seed, config.odometry_noise_level)
+    ctx.timings["simulate_s"] = time.perf_counter() - t0
+    ctx.progress(1, 2, "flight")
+    run = replay(flight["navdata"], flight["frames"],
+                 mount_for(flight["intrinsics"], flight["camera_pos_m"]), joint, sensor)
+    ctx.progress(2, 2, "flight")
+    truth = flight["truth"]
+    scores = {m: rmse(run.estimates[m], truth, run.measured) for m in METHODS}
+    improvement = {b: float(100 * (1 - scores["joint"] / scores[b]))
+                   for b in ("no_filter", "sensor_correction")}
+    metrics = {"rmse_m": scores, "joint_improvement_percent": improvement,
+               "frames": int(len(flight["frames"])), "frames_with_box": int(run.measured.sum()),
+               "resets": dict(run.resets), "odometry_noise_level": config.odometry_noise_level}
+    plots = []
+    if config.plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 3.5))
+        for m, c in (("joint", "C3"), ("sensor_correction", "C0"), ("no_filter", "k")):
+            err = np.linalg.norm(run.estimates[m] - truth, axis=1)
+            ax.plot(run.t_s, err, color=c, lw=0.8, label=f"{m} (RMSE {scores[m]:.3f} m)")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("target position error [m]")
+        ax.set_title(f"odometry noise {100 * config.odometry_noise_level:.0f} %")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        plots.append(save_figure(fig, ctx.out_dir / "error.png"))
+    lines = ["| method | RMSE [m] |", "|---|---|"]
+    lines += [f"| {m} | {scores[m]:.3f} |" for m in METHODS]
+    report = (f"## One flight at {100 * config.odometry_noise_level:.0f} % odometry noise\n\n"
+              + "\n".join(lines) + "\n\nRMSE over frames with a box, target in the robot frame.")
+    return RunOutcome(metrics, report, plots)
 
 
 # --------------------------------------------------------------------------------------------

@@ -35,6 +35,7 @@ RUNNERS: dict[str, str] = {
     "rgbd_orbit": "scenarios.rgbd_orbit",
     "pursuit": "scenarios.pursuit",
     "pursuit_fit": "scenarios.pursuit_fit",
+    "pursuit_localization": "scenarios.pursuit_localization",
     "pursuit_experiment1": "scenarios.pursuit_experiment1",
     "fire_benchmark": "scenarios.fire_benchmark",
     "fire_calibrate": "scenarios.fire_calibrate",

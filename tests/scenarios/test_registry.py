@@ -16,6 +16,7 @@ SMALL = {
     "pursuit": ["duration_s=0.6", "sample_frames=2"],
     "pursuit_fit": ["training_seeds=[1001]", "noise_levels=[0.1]", "flight.duration_s=2",
                     "max_iterations=1"],
+    "pursuit_localization": ["flight.duration_s=3"],
     "pursuit_experiment1": ["noise_levels=[0.0]", "seeds=2", "flight.duration_s=3"],
     "fire_benchmark": ["set=calibration", "duration_s=2.0", "fps=8.0"],
     "fire_calibrate": ["duration_s=2.0", "fps=8.0", "color_balance=[false]",

@@ -1,0 +1,231 @@
+"""``testbed report SWEEP_DIR``: metrics against a swept parameter, intervals over seeds.
+
+Reads ``results.csv`` and ``sweep.yaml`` of a sweep folder. For every plot (the sweep file's
+``report`` section, or one given on the command line) and every group of runs that share the
+scenario and the other swept parameters, it computes per value of ``x`` the mean of each metric
+over the seeds and its two-sided confidence interval from Student's t distribution
+(``mean +- t_{(1+c)/2, n-1} s / sqrt(n)``, ``c`` the sweep's ``confidence``, 0.95 by default).
+Failed runs and missing values are left out and counted. Writes ``report/summary.csv``, one PNG
+per plot and ``report/report.md``, atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from recordings.atomic import write_text_atomic
+from scenarios.config import ConfigError, build
+from scenarios.runner import save_figure
+from scenarios.sweep import FIXED_COLUMNS, PlotSpec, SweepSpec
+
+__all__ = ["SeriesPoint", "plot_from_args", "read_results", "summarise", "write_report"]
+
+
+@dataclass(frozen=True)
+class SeriesPoint:
+    """One metric's statistics at one ``x`` for one group of runs."""
+
+    group: str
+    metric: str
+    x: str
+    n: int
+    missing: int
+    mean: float
+    std: float
+    ci_low: float
+    ci_high: float
+
+
+def read_results(folder: str | Path) -> tuple[SweepSpec, list[dict[str, str]]]:
+    """The sweep's specification and its ``results.csv`` rows."""
+    folder = Path(folder)
+    table, spec_file = folder / "results.csv", folder / "sweep.yaml"
+    if not table.is_file() or not spec_file.is_file():
+        raise ConfigError(f"{folder}: not a sweep folder (expected results.csv and sweep.yaml "
+                          "written by testbed sweep)")
+    try:
+        sweep = build(SweepSpec, yaml.safe_load(spec_file.read_text(encoding="utf-8")))
+    except (ConfigError, yaml.YAMLError) as exc:
+        raise ConfigError(f"{spec_file}: {exc}") from None
+    with table.open(newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    return sweep, rows
+
+
+def _float(text: str | None) -> float:
+    if text is None or text == "":
+        return math.nan
+    if text in ("true", "false"):
+        return float(text == "true")
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def _interval(values: np.ndarray, confidence: float) -> tuple[float, float, float]:
+    from scipy import stats
+
+    mean = float(values.mean())
+    if len(values) < 2:
+        return mean, math.nan, math.nan
+    std = float(values.std(ddof=1))
+    half = float(stats.t.ppf((1 + confidence) / 2, len(values) - 1) * std
+                 / math.sqrt(len(values)))
+    return mean, std, half
+
+
+def _sort_key(x: str) -> tuple[int, float, str]:
+    v = _float(x)
+    return (0, v, "") if math.isfinite(v) else (1, 0.0, x)
+
+
+def summarise(sweep: SweepSpec, rows: Sequence[dict[str, str]], plot: PlotSpec
+              ) -> list[SeriesPoint]:
+    """Statistics of ``plot``'s metrics per group and ``x`` over the seeds."""
+    if not rows:
+        raise ConfigError("results.csv has no runs")
+    if plot.x != "seed" and plot.x not in rows[0]:
+        raise ConfigError(f"x: {plot.x!r} is not a column of results.csv; swept parameters: "
+                          f"{sweep.swept_keys()}")
+    missing_metrics = [m for m in plot.metrics if m not in rows[0]]
+    if missing_metrics and any(r["status"] == "ok" for r in rows):
+        fixed = {*FIXED_COLUMNS, *sweep.swept_keys()}
+        raise ConfigError(f"metrics: {missing_metrics} not in results.csv; metrics: "
+                          f"{[k for k in rows[0] if k not in fixed]}")
+    others = [k for k in sweep.swept_keys() if k != plot.x]
+    groups: dict[str, dict[str, list[dict[str, str]]]] = {}
+    for r in rows:
+        label = ", ".join([r["scenario"]] + [f"{k}={r[k]}" for k in others])
+        groups.setdefault(label, {}).setdefault(r[plot.x], []).append(r)
+    out: list[SeriesPoint] = []
+    for label, by_x in groups.items():
+        for metric in plot.metrics:
+            for x in sorted(by_x, key=_sort_key):
+                vals = np.array([_float(r.get(metric)) if r["status"] == "ok" else math.nan
+                                 for r in by_x[x]])
+                ok = vals[np.isfinite(vals)]
+                if len(ok) == 0:
+                    out.append(SeriesPoint(label, metric, x, 0, len(vals), math.nan, math.nan,
+                                           math.nan, math.nan))
+                    continue
+                mean, std, half = _interval(ok, sweep.confidence)
+                out.append(SeriesPoint(label, metric, x, len(ok), len(vals) - len(ok), mean,
+                                       std, mean - half, mean + half))
+    return out
+
+
+def _plot(points: Sequence[SeriesPoint], plot: PlotSpec, confidence: float, path: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = list(dict.fromkeys(p.group for p in points))
+    xs = sorted({p.x for p in points}, key=_sort_key)
+    numeric = all(math.isfinite(_float(x)) for x in xs)
+    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    labels = dict(zip(plot.metrics, plot.labels or plot.metrics))
+    for gi, g in enumerate(groups):
+        for mi, m in enumerate(plot.metrics):
+            pts = [p for p in points if p.group == g and p.metric == m and p.n > 0]
+            if not pts:
+                continue
+            x = np.array([_float(p.x) if numeric else xs.index(p.x) for p in pts])
+            mean = np.array([p.mean for p in pts])
+            lo = np.array([p.mean - p.ci_low if math.isfinite(p.ci_low) else 0.0 for p in pts])
+            hi = np.array([p.ci_high - p.mean if math.isfinite(p.ci_high) else 0.0
+                           for p in pts])
+            name = labels[m] if len(groups) == 1 else f"{labels[m]} ({g})"
+            ax.errorbar(x, mean, yerr=[lo, hi], marker="o", ms=3, capsize=3, label=name,
+                        color=f"C{(gi * len(plot.metrics) + mi) % 10}")
+    if not numeric:
+        ax.set_xticks(range(len(xs)), xs, rotation=30, ha="right")
+    ax.set_xlabel(plot.xlabel or plot.x)
+    ax.set_ylabel(plot.ylabel or (plot.metrics[0] if len(plot.metrics) == 1 else "value"))
+    ax.set_title(plot.title or f"mean over seeds, {100 * confidence:g} % intervals")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _fmt(v: float) -> str:
+    return "" if not math.isfinite(v) else f"{v:.4g}"
+
+
+def write_report(folder: str | Path, plots: Sequence[PlotSpec] = ()) -> Path:
+    """Write ``report/`` of a sweep folder; returns the path of ``report.md``.
+
+    ``plots`` default to the sweep file's ``report`` section, or, when it has none, every
+    numeric metric against the first swept parameter.
+    """
+    folder = Path(folder)
+    sweep, rows = read_results(folder)
+    plots = list(plots) or list(sweep.report) or _default_plots(sweep, rows)
+    out = folder / "report"
+    status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "failed", "pending")}
+    lines = [f"# Sweep {sweep.name}", "", " ".join(sweep.description.split()), "",
+             f"Runs: {len(rows)} ({status['ok']} ok, {status['failed']} failed, "
+             f"{status['pending']} pending); seeds: {sweep.seed_values()}; swept: "
+             f"{', '.join(f'`{k}`' for k in sweep.swept_keys()) or 'nothing'}.", "",
+             f"Points are means over seeds with {100 * sweep.confidence:g} % confidence "
+             "intervals from Student's t (n - 1 degrees of freedom); n counts the runs with a "
+             "value.", ""]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["plot", "group", "metric", "x", "n", "missing", "mean", "std", "ci_low",
+                "ci_high"])
+    for i, plot in enumerate(plots):
+        points = summarise(sweep, rows, plot)
+        name = f"plot-{i + 1}-" + "".join(c if c.isalnum() else "_" for c in plot.x) + ".png"
+        png = _plot(points, plot, sweep.confidence, out / name)
+        lines += [f"## {plot.title or ', '.join(plot.metrics) + ' vs ' + plot.x}", "",
+                  f"![{png}]({png})", "", "| group | metric | " + plot.x + " | n | mean | "
+                  f"{100 * sweep.confidence:g} % interval |", "|---|---|---|---|---|---|"]
+        for p in points:
+            w.writerow([i + 1, p.group, p.metric, p.x, p.n, p.missing, *(
+                "" if not math.isfinite(v) else repr(v)
+                for v in (p.mean, p.std, p.ci_low, p.ci_high))])
+            lines.append(f"| {p.group} | `{p.metric}` | {p.x} | {p.n} | {_fmt(p.mean)} | "
+                         f"[{_fmt(p.ci_low)}, {_fmt(p.ci_high)}] |")
+        lines.append("")
+    failed = [r for r in rows if r["status"] == "failed"]
+    if failed:
+        lines += ["## Failed runs", "", "| run | error |", "|---|---|"]
+        lines += [f"| {r['run']} | {r['error'][:200]} |" for r in failed]
+        lines += ["", "Tracebacks: `errors/`.", ""]
+    write_text_atomic(out / "summary.csv", buf.getvalue())
+    return write_text_atomic(out / "report.md", "\n".join(lines))
+
+
+def _default_plots(sweep: SweepSpec, rows: Sequence[dict[str, str]]) -> list[PlotSpec]:
+    keys = sweep.swept_keys()
+    x = keys[0] if keys else "seed"
+    fixed = {*FIXED_COLUMNS, *keys}
+    ok = [r for r in rows if r["status"] == "ok"]
+    metrics = [k for k in (rows[0] if rows else {}) if k not in fixed
+               and ok and all(math.isfinite(_float(r[k])) or r[k] == "" for r in ok)
+               and any(r[k] not in ("", "true", "false") for r in ok)]
+    if not metrics:
+        raise ConfigError("no numeric metric to plot (is every run failed or pending?)")
+    return [PlotSpec(x=x, metrics=[m]) for m in metrics]
+
+
+def plot_from_args(x: str | None, metrics: Sequence[str], sweep: SweepSpec) -> list[PlotSpec]:
+    """The plot asked for on the command line (``--x``, ``--metric``), if any."""
+    if not metrics:
+        if x is not None:
+            raise ConfigError("--x needs at least one --metric")
+        return []
+    keys = sweep.swept_keys()
+    return [PlotSpec(x=x or (keys[0] if keys else "seed"), metrics=list(metrics))]
+

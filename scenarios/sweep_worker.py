@@ -1,0 +1,111 @@
+"""What a sweep's worker process runs: one scenario run, never raising.
+
+Kept free of heavy imports at module level: a pool worker imports this module to run its
+initialiser, and the thread limits it sets (BLAS, OpenMP, Mesa's llvmpipe rasteriser) only take
+effect if numpy, OpenCV and the renderer are imported afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+__all__ = ["RunResult", "RunTask", "execute", "thread_env", "worker_init"]
+
+#: environment variables that cap a library's threads
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS",
+               "NUMEXPR_NUM_THREADS")
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """One run of a sweep.
+
+    Attributes
+    ----------
+    index : int
+        Position in the sweep's run order (the results table's row order).
+    scenario : ScenarioSpec
+    seed : int
+    overrides : tuple of str
+        ``key.path=value``, constant ones (the sweep's ``set``) first.
+    params : dict
+        The swept values of this run (``key.path`` -> value), the table's parameter columns.
+    folder : str
+        The run folder, relative to the sweep folder (POSIX separators).
+    """
+
+    index: int
+    scenario: Any
+    seed: int
+    overrides: tuple[str, ...]
+    params: dict[str, Any]
+    folder: str
+
+
+@dataclass
+class RunResult:
+    """What came back from a run.
+
+    ``files`` (relative path -> bytes) is set when the run was made on another machine and its
+    folder travels back to the driver; otherwise the worker wrote the folder in place.
+    """
+
+    index: int
+    ok: bool
+    error: str = ""
+    traceback: str = ""
+    wall_s: float = 0.0
+    passed: bool | None = None
+    files: dict[str, bytes] | None = field(default=None, repr=False)
+
+
+def thread_env(threads: int) -> dict[str, str]:
+    """The environment that limits every library to ``threads`` threads."""
+    return {k: str(max(1, int(threads))) for k in THREAD_VARS}
+
+
+def worker_init(threads: int) -> None:
+    """Pool initialiser: cap the threads of BLAS, OpenMP and llvmpipe in this process."""
+    os.environ.update(thread_env(threads))
+
+
+def _read_tree(root: Path) -> dict[str, bytes]:
+    return {p.relative_to(root).as_posix(): p.read_bytes()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def execute(task: RunTask, root: str | None) -> RunResult:
+    """Run ``task``; write its folder under ``root``, or return its files when ``root`` is None.
+
+    Any exception of the run is caught and returned as a failed result (its one-line message and
+    traceback), so one failing run does not stop a sweep.
+    """
+    t0 = time.perf_counter()
+    tmp = None
+    try:
+        from scenarios.runner import run_scenario
+
+        if root is None:
+            tmp = Path(tempfile.mkdtemp(prefix="testbed-run-"))
+            out = tmp / "run"
+        else:
+            out = Path(root) / task.folder
+        _, outcome = run_scenario(task.scenario, seed=task.seed, overrides=list(task.overrides),
+                                  out_dir=out)
+        files = _read_tree(out) if tmp is not None else None
+        return RunResult(task.index, True, wall_s=time.perf_counter() - t0,
+                         passed=outcome.passed, files=files)
+    except Exception as exc:  # noqa: BLE001 - a run's failure is data for the sweep
+        msg = " ".join(f"{type(exc).__name__}: {exc}".split())
+        return RunResult(task.index, False, error=msg, traceback=traceback.format_exc(),
+                         wall_s=time.perf_counter() - t0)
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
