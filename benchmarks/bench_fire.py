@@ -1,11 +1,15 @@
 """QuickBlaze throughput at 320x240, decoding excluded, single process.
 
-Run: ``python benchmarks/bench_fire.py [--clips DIR] [--out FILE.json]``.
+Run: ``python benchmarks/bench_fire.py [--set benchmark] [--seed 2] [--clips DIR]
+[--repeat 3] [--out FILE.json]``.
 
-Frames of each clip are decoded first (to memory), then the detector's ``step`` is timed.
-Clips: every video in ``--clips`` (default ``../shared/data/fire`` when present). Reports frames
-per second per clip, their median and the worst. (Issue 5's goal: >= 400 fps on the benchmark
-videos; the synthetic benchmark set is not built yet, so the real clips stand in.)
+The videos are the ``fire-benchmark`` set (the scenario's seed and size: 30 videos of 10 s at
+15 fps, 320x240, generated in memory first), plus, with ``--clips``, every video in that folder
+(decoded to memory and resized to 320x240 first). Each video is run ``--repeat`` times through a
+fresh detector with the calibrated parameters and the best time is kept. Reported per detector:
+frames per second per video, their median and the worst video. ``quickblaze-2threads`` runs the
+flame and smoke streams of each frame on two threads (the parallel streams of Figure 2.1), to
+measure whether that pays here. Issue 5's goal: >= 400 fps for QuickBlaze, single process.
 """
 
 from __future__ import annotations
@@ -13,40 +17,77 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import cv2
+import numpy as np
 from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 
-from algorithms.fire.quickblaze import QuickBlaze
-from recordings.video import VideoReader
+from algorithms.fire.quickblaze import FlameStream, QuickBlaze, SmokeStream, _intensity
+from scenarios.fire_benchmark import generate_set, load_quickblaze_params
+from scenarios.runner import RunContext
+
+STREAMS = {"quickblaze": ("flame", "smoke"), "flame": ("flame",), "smoke": ("smoke",)}
 
 
-def clip_fps(path: Path, detector: str = "quickblaze", max_frames: int = 600) -> float:
-    frames = []
-    for fr in VideoReader(path):
-        frames.append(fr.rgb)
-        if len(frames) >= max_frames:
-            break
-    streams = {"quickblaze": ("flame", "smoke"), "flame": ("flame",), "smoke": ("smoke",)}
-    det = QuickBlaze(streams=streams[detector])
+def _fps_single(frames: list[np.ndarray], detector: str, params) -> float:
+    det = QuickBlaze(params, STREAMS[detector])
     t0 = time.perf_counter()
     for f in frames:
         det.step(f)
     return len(frames) / (time.perf_counter() - t0)
 
 
+def _fps_threads(frames: list[np.ndarray], params, pool: ThreadPoolExecutor) -> float:
+    flame, smoke = FlameStream(params), SmokeStream(params)
+    t0 = time.perf_counter()
+    for k, f in enumerate(frames):
+        i = _intensity(f)
+        a = pool.submit(flame.step, f, k, i)
+        smoke.step(f, k, i)
+        a.result()
+    return len(frames) / (time.perf_counter() - t0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    default = Path(__file__).resolve().parents[2] / "shared" / "data" / "fire"
-    ap.add_argument("--clips", default=str(default))
+    ap.add_argument("--set", default="benchmark", choices=["benchmark", "calibration"])
+    ap.add_argument("--seed", type=int, default=2, help="fire-benchmark's seed")
+    ap.add_argument("--clips", help="also time every video in this folder")
+    ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out")
     args = ap.parse_args()
-    clips = sorted(p for p in Path(args.clips).iterdir() if p.suffix in (".mp4", ".avi"))
-    res = {"machine": machine(), "analysis_size": "320x240",
-           "fps": {p.name: round(clip_fps(p), 1) for p in clips}}
-    v = list(res["fps"].values())
-    res["median_fps"] = statistics.median(v) if v else None
-    res["worst_fps"] = min(v) if v else None
+    params = load_quickblaze_params("default")
+    videos: dict[str, list[np.ndarray]] = {}
+    ctx = RunContext(Path("."), args.seed, np.random.SeedSequence(args.seed),
+                     lambda *a: None)
+    for spec, _, frames, _ in generate_set(args.set, ctx, 10.0, 15.0):
+        videos[spec.name] = [f.rgb for f in frames]
+    if args.clips:
+        from recordings.video import VideoReader
+
+        for p in sorted(Path(args.clips).iterdir()):
+            if p.suffix.lower() in (".mp4", ".avi"):
+                videos[p.name] = [cv2.resize(fr.rgb, (320, 240), interpolation=cv2.INTER_AREA)
+                                  for _, fr in zip(range(600), VideoReader(p))]
+    res: dict = {"machine": machine(), "analysis_size": "320x240", "videos": len(videos),
+                 "repeat": args.repeat, "detectors": {}}
+    with ThreadPoolExecutor(1) as pool:
+        for det in ("quickblaze", "flame", "smoke", "quickblaze-2threads"):
+            fps = {}
+            for name, frames in videos.items():
+                if det == "quickblaze-2threads":
+                    fps[name] = max(_fps_threads(frames, params, pool)
+                                    for _ in range(args.repeat))
+                else:
+                    fps[name] = max(_fps_single(frames, det, params) for _ in range(args.repeat))
+            worst = min(fps, key=fps.get)
+            res["detectors"][det] = {"median_fps": round(statistics.median(fps.values()), 1),
+                                     "worst_fps": round(fps[worst], 1), "worst_video": worst,
+                                     "fps": {k: round(v, 1) for k, v in fps.items()}}
+            print(f"{det}: median {statistics.median(fps.values()):.0f} fps, worst "
+                  f"{fps[worst]:.0f} fps ({worst})", flush=True)
     emit(res, args.out)
 
 

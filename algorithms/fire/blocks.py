@@ -33,11 +33,13 @@ __all__ = [
     "SmokeTurbulenceParams",
     "TrackedRegion",
     "flame_color_mask",
+    "flame_color_pixels",
     "flame_morphology",
     "gray_world",
     "hsi_saturation",
     "motion_map",
     "smoke_color_mask",
+    "smoke_color_pixels",
     "smoke_morphology",
     "update_flame_background",
 ]
@@ -193,11 +195,11 @@ def motion_map(i0: NDArray, i1: NDArray, i2: NDArray, background: NDArray,
     """Motion map F of Eq. 2.1.
 
     Moving where ``|I_t - I_{t-1}|``, ``|I_t - I_{t-2}|`` and ``|I_t - B|`` all exceed ``T``
-    (intensity images, float).
+    (intensity images, float), i.e. where the smallest of the three exceeds it.
     """
-    i0 = i0.astype(np.float32)
-    return ((np.abs(i0 - i1) > threshold) & (np.abs(i0 - i2) > threshold)
-            & (np.abs(i0 - background) > threshold))
+    i0, i1, i2, background = (np.asarray(a, np.float32) for a in (i0, i1, i2, background))
+    d = cv2.min(cv2.min(cv2.absdiff(i0, i1), cv2.absdiff(i0, i2)), cv2.absdiff(i0, background))
+    return d > threshold
 
 
 def update_flame_background(background: NDArray[np.float32], threshold: NDArray[np.float32],
@@ -209,11 +211,16 @@ def update_flame_background(background: NDArray[np.float32], threshold: NDArray[
     the printed condition of Eq. 2.2 reads ``F = 1``. We follow the text (and Collins et al.'s
     VSAM model the equation comes from): ``B <- alpha B + (1 - alpha) I`` and
     ``T <- alpha T + (1 - alpha) |I - B|`` where the pixel is not moving, unchanged elsewhere.
+    Returns new arrays (the inputs are not modified).
     """
-    i = intensity.astype(np.float32, copy=False)
-    b = np.where(moving, background, alpha * background + (1 - alpha) * i).astype(np.float32)
-    t = np.where(moving, threshold, alpha * threshold + (1 - alpha) * np.abs(i - b))
-    return b, t.astype(np.float32)
+    i = np.asarray(intensity, np.float32)
+    b = np.array(background, np.float32)
+    t = np.array(threshold, np.float32)
+    still = (~np.asarray(moving, bool)).view(np.uint8)
+    # accumulateWeighted: dst <- (1 - a) dst + a src where mask, with a = 1 - alpha
+    cv2.accumulateWeighted(i, b, 1.0 - alpha, still)
+    cv2.accumulateWeighted(cv2.absdiff(i, b), t, 1.0 - alpha, still)
+    return b, t
 
 
 def hsi_saturation(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
@@ -224,16 +231,29 @@ def hsi_saturation(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
     return np.where(s > 0, 1.0 - 3.0 * m / np.maximum(s, 1e-6), 0.0).astype(np.float32)
 
 
-def flame_color_mask(rgb: NDArray[np.uint8], p: FlameColorParams) -> NDArray[np.bool_]:
-    """2.2.3: ``R >= G > B``, ``R > R_T``, ``S >= (255 - R) S_T / R_T`` and ``I > I_T``."""
-    r, g, b = (c.astype(np.float32) for c in cv2.split(rgb))
+def flame_color_pixels(px: NDArray[np.uint8], p: FlameColorParams) -> NDArray[np.bool_]:
+    """The flame colour rules of 2.2.3 on an ``(N, 3)`` array of RGB pixels."""
+    r, g, b = (px[:, k].astype(np.float32) for k in range(3))
     total = r + g + b
     # S = 1 - 3 min / (R + G + B) >= (255 - R) S_T / R_T, written without the division
     k = p.saturation_threshold / p.red_threshold
     m = np.minimum(np.minimum(r, g), b)
     sat_ok = (total - 3.0 * m) >= k * (255.0 - r) * total
-    return ((r >= g) & (g > b) & (r > p.red_threshold) & sat_ok & (total > total.dtype.type(
-        3 * p.intensity_threshold)) & (total > 0))
+    return ((r >= g) & (g > b) & (r > p.red_threshold) & sat_ok
+            & (total > 3 * p.intensity_threshold) & (total > 0))
+
+
+def flame_color_mask(rgb: NDArray[np.uint8], p: FlameColorParams) -> NDArray[np.bool_]:
+    """2.2.3: ``R >= G > B``, ``R > R_T``, ``S >= (255 - R) S_T / R_T`` and ``I > I_T``."""
+    return flame_color_pixels(rgb.reshape(-1, 3), p).reshape(rgb.shape[:2])
+
+
+def smoke_color_pixels(px: NDArray[np.uint8], p: SmokeColorParams) -> NDArray[np.bool_]:
+    """The smoke colour rule of 2.2.3 on an ``(N, 3)`` array of RGB pixels."""
+    c = px.astype(np.int16)
+    t = p.channel_difference
+    return ((np.abs(c[:, 0] - c[:, 1]) < t) & (np.abs(c[:, 1] - c[:, 2]) < t)
+            & (np.abs(c[:, 0] - c[:, 2]) < t))
 
 
 def smoke_color_mask(rgb: NDArray[np.uint8], p: SmokeColorParams) -> NDArray[np.bool_]:
@@ -266,6 +286,8 @@ def _remove_small_perimeter(mask: NDArray[np.uint8], min_perimeter: float) -> ND
 def flame_morphology(mask: NDArray[np.bool_], p: FlameMorphologyParams) -> NDArray[np.bool_]:
     """2.2.4 for flame: closing (5x5 vertical element), opening (3x3), small-perimeter removal."""
     m = mask.astype(np.uint8)
+    if cv2.countNonZero(m) == 0:
+        return np.zeros(mask.shape, bool)
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _vertical_element(p.close_size))
     m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((p.open_size, p.open_size), np.uint8))
     return _remove_small_perimeter(m, p.min_perimeter_px)
@@ -273,8 +295,11 @@ def flame_morphology(mask: NDArray[np.bool_], p: FlameMorphologyParams) -> NDArr
 
 def smoke_morphology(mask: NDArray[np.bool_], p: SmokeMorphologyParams) -> NDArray[np.bool_]:
     """2.2.4 for smoke: 3x3 dilation then erosion, small-perimeter removal."""
+    m = mask.astype(np.uint8)
+    if cv2.countNonZero(m) == 0:
+        return np.zeros(mask.shape, bool)
     k = np.ones((p.size, p.size), np.uint8)
-    m = cv2.erode(cv2.dilate(mask.astype(np.uint8), k), k)
+    m = cv2.erode(cv2.dilate(m, k), k)
     return _remove_small_perimeter(m, p.min_perimeter_px)
 
 
@@ -299,6 +324,8 @@ class TrackedRegion:
         Frames it has been associated since birth.
     history : dict
         Per-analysis state (growth counts, flow rates, irregularity).
+    rect : (int, int, int, int)
+        ``(x, y, w, h)`` of the current pixels.
     """
 
     id: int
@@ -307,13 +334,17 @@ class TrackedRegion:
     mask: NDArray[np.bool_]
     age: int = 0
     history: dict = field(default_factory=dict)
+    rect: tuple[int, int, int, int] = (0, 0, 0, 0)
 
     @property
     def box(self) -> BoundingBox:
         """Bounding box of the current pixels."""
-        ys, xs = np.nonzero(self.mask)
-        return BoundingBox.from_xyxy(float(xs.min()), float(ys.min()), float(xs.max() + 1),
-                                     float(ys.max() + 1))
+        return BoundingBox(*(float(v) for v in self.rect))
+
+    def crop(self, margin: int = 1) -> NDArray[np.bool_]:
+        """The mask inside the current rectangle grown by ``margin`` (within the image)."""
+        x, y, w, h = self.rect
+        return self.mask[max(0, y - margin):y + h + margin, max(0, x - margin):x + w + margin]
 
 
 class RegionTracker:
@@ -330,9 +361,19 @@ class RegionTracker:
 
     def update(self, mask: NDArray[np.bool_], frame: int) -> list[TrackedRegion]:
         """Associate this frame's components; returns the live regions."""
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+        m8 = mask.view(np.uint8) if mask.dtype == np.bool_ else mask.astype(np.uint8)
+        if cv2.countNonZero(m8) == 0:  # nothing this frame: every region ends
+            self.regions, self._prev_ids = [], None
+            return []
+        # label inside the mask's bounding rectangle only (candidates are local; OpenCV's
+        # statistics pass costs time in proportion to the image it is given). The rectangle
+        # starts on even coordinates: OpenCV labels 2x2 blocks, and this alignment keeps the
+        # label order, hence region ids and ties, those of labelling the whole frame.
+        rx, ry, rw, rh = cv2.boundingRect(m8)
+        rw, rh, rx, ry = rw + rx % 2, rh + ry % 2, rx - rx % 2, ry - ry % 2
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m8[ry:ry + rh, rx:rx + rw], 8)
         # overlaps of this frame's components with the previous regions, in one pass
-        prev = self._prev_ids
+        prev = None if self._prev_ids is None else self._prev_ids[ry:ry + rh, rx:rx + rw]
         owner_of: dict[int, int] = {}
         if prev is not None and n > 1:
             both = (labels > 0) & (prev >= 0)
@@ -344,11 +385,12 @@ class RegionTracker:
         by_id = {r.id: r for r in self.regions}
         live: list[TrackedRegion] = []
         used: set[int] = set()
-        ids = np.full(labels.shape, -1, np.int32)
+        ids = np.full(mask.shape, -1, np.int32)
         for k in range(1, n):
             x, y, w, h, _ = (int(v) for v in stats[k])
-            comp = np.zeros(labels.shape, bool)
-            comp[y:y + h, x:x + w] = labels[y:y + h, x:x + w] == k
+            comp = np.zeros(mask.shape, bool)
+            comp[ry + y:ry + y + h, rx + x:rx + x + w] = labels[y:y + h, x:x + w] == k
+            x, y = x + rx, y + ry
             rid = owner_of.get(k)
             if rid is not None and rid in by_id and rid not in used:
                 owner = by_id[rid]
@@ -357,6 +399,7 @@ class RegionTracker:
             else:
                 owner = TrackedRegion(self._next, frame, BoundingBox(x, y, w, h), comp)
                 self._next += 1
+            owner.rect = (x, y, w, h)
             used.add(owner.id)
             live.append(owner)
             ids[y:y + h, x:x + w][comp[y:y + h, x:x + w]] = owner.id
@@ -396,19 +439,23 @@ def growth_counts(candidates: NDArray[np.bool_], birth_box: BoundingBox, step: i
 
 
 def mean_flow(prev_gray: NDArray[np.uint8], gray: NDArray[np.uint8], mask: NDArray[np.bool_],
-              p: FlowRateParams) -> float | None:
+              p: FlowRateParams, rect: tuple[int, int, int, int] | None = None) -> float | None:
     """The F(t) of Eqs. 2.4-2.5.
 
     Average pyramidal Lucas-Kanade flow magnitude of Shi-Tomasi features in ``mask``, or None
-    when no feature is found or tracked.
+    when no feature is found or tracked. ``rect`` (``x, y, w, h`` of the mask's pixels) saves
+    searching for them.
     """
-    ys, xs = np.nonzero(mask)
-    if ys.size == 0:
-        return None
+    if rect is None:
+        ys, xs = np.nonzero(mask)
+        if ys.size == 0:
+            return None
+        rect = (int(xs.min()), int(ys.min()), int(xs.max() - xs.min()) + 1,
+                int(ys.max() - ys.min()) + 1)
     h, w = mask.shape
     m = 12  # room for the flow window and two pyramid levels
-    x0, y0 = max(0, int(xs.min()) - m), max(0, int(ys.min()) - m)
-    x1, y1 = min(w, int(xs.max()) + 1 + m), min(h, int(ys.max()) + 1 + m)
+    x0, y0 = max(0, rect[0] - m), max(0, rect[1] - m)
+    x1, y1 = min(w, rect[0] + rect[2] + m), min(h, rect[1] + rect[3] + m)
     a, b = prev_gray[y0:y1, x0:x1], gray[y0:y1, x0:x1]
     pts = cv2.goodFeaturesToTrack(a, p.max_corners, p.quality, p.min_distance_px,
                                   mask=mask[y0:y1, x0:x1].astype(np.uint8))
@@ -424,11 +471,11 @@ def mean_flow(prev_gray: NDArray[np.uint8], gray: NDArray[np.uint8], mask: NDArr
 
 def irregularity(mask: NDArray[np.bool_]) -> tuple[float, float, float]:
     """``(Omega, P, A)``: ``Omega = P / (2 sqrt(pi A))`` of the largest contour (2.2.7)."""
-    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
-                                   cv2.CHAIN_APPROX_NONE)
+    m8 = mask.astype(np.uint8)
+    contours, _ = cv2.findContours(m8, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return 0.0, 0.0, 0.0
     c = max(contours, key=cv2.contourArea)
-    a = float(mask.sum())
+    a = float(cv2.countNonZero(m8))
     per = float(cv2.arcLength(c, True))
     return (per / (2.0 * math.sqrt(math.pi * a)) if a > 0 else 0.0), per, a

@@ -34,7 +34,7 @@ from algorithms.fire.blocks import (
     SmokeColorParams,
     SmokeMorphologyParams,
     SmokeTurbulenceParams,
-    flame_color_mask,
+    flame_color_pixels,
     flame_morphology,
     gray_world,
     growth_counts,
@@ -48,7 +48,8 @@ from algorithms.fire.blocks import (
 from algorithms.types import BoundingBox
 
 __all__ = ["FireFrameResult", "FireRegion", "FlameStream", "QuickBlaze", "QuickBlazeParams",
-           "SmokeStream", "anton_detector", "mongkol_detector"]
+           "SmokeStream", "anton_detector", "flame_candidates", "mongkol_detector",
+           "smoke_candidates"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -105,9 +106,45 @@ class FireFrameResult:
     elapsed_ms: float
 
 
+_THIRD = np.full((1, 3), 1.0 / 3.0, np.float32)
+
+
 def _intensity(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
-    """HSI intensity ``(R + G + B) / 3`` as float32."""
-    return cv2.transform(rgb, np.full((1, 3), 1.0 / 3.0, np.float32)).astype(np.float32)
+    """HSI intensity ``(R + G + B) / 3``, rounded to an 8-bit image, as float32."""
+    return cv2.transform(rgb, _THIRD).astype(np.float32)
+
+
+def flame_candidates(rgb: NDArray[np.uint8], moving: NDArray[np.bool_], p: FlameColorParams
+                     ) -> NDArray[np.bool_]:
+    """``moving & flame_color_mask(rgb)``, computed fast.
+
+    The cheap hue and red rules (``R >= G > B``, ``R > R_T``) run on the whole frame with
+    OpenCV; all the rules then run only on the moving pixels that pass them.
+    """
+    r, g, b = cv2.split(rgb)
+    pre = cv2.bitwise_and(cv2.compare(r, g, cv2.CMP_GE), cv2.compare(g, b, cv2.CMP_GT))
+    pre = cv2.bitwise_and(pre, cv2.compare(r, p.red_threshold, cv2.CMP_GT))
+    pre = cv2.bitwise_and(pre, np.ascontiguousarray(moving).view(np.uint8))
+    out = np.zeros(moving.shape, bool)
+    idx = np.flatnonzero(pre)
+    if idx.size:
+        out.reshape(-1)[idx] = flame_color_pixels(rgb.reshape(-1, 3)[idx], p)
+    return out
+
+
+def smoke_candidates(rgb: NDArray[np.uint8], prev_rgb: NDArray[np.uint8] | None,
+                     moving: NDArray[np.bool_], p: SmokeColorParams, max_color_change: int
+                     ) -> NDArray[np.bool_]:
+    """Moving pixels of smoke colour that changed by less than ``C_max`` in every channel.
+
+    The colour rule of 2.2.3 and the absolute colour change test of 2.2.7 against
+    ``prev_rgb`` (skipped on the first frame, when it is None).
+    """
+    cand = moving & smoke_color_mask(rgb, p)
+    if prev_rgb is not None:
+        c = max_color_change - 1
+        cand &= cv2.inRange(cv2.absdiff(rgb, prev_rgb), (0, 0, 0), (c, c, c)) > 0
+    return cand
 
 
 class FlameStream:
@@ -122,11 +159,14 @@ class FlameStream:
         self.threshold: NDArray[np.float32] | None = None
         self.confirmed: set[int] = set()
 
-    def step(self, rgb: NDArray[np.uint8], frame: int) -> tuple[NDArray[np.bool_], list[int],
-                                                                 list]:
-        """Candidate mask, confirmed region ids and live regions for this frame."""
+    def step(self, rgb: NDArray[np.uint8], frame: int, intensity: NDArray | None = None
+             ) -> tuple[NDArray[np.bool_], list[int], list]:
+        """Candidate mask, confirmed region ids and live regions for this frame.
+
+        ``intensity`` is the frame's :func:`_intensity` when the caller has it already.
+        """
         p = self.p
-        i = _intensity(rgb)
+        i = _intensity(rgb) if intensity is None else intensity
         gray = i.astype(np.uint8)
         if self.background is None:
             self.background = i.copy()
@@ -139,7 +179,7 @@ class FlameStream:
         self.background, self.threshold = update_flame_background(
             self.background, self.threshold, i, moving, p.motion.alpha)
         self._hist = (self._hist + [i])[-2:]
-        cand = flame_morphology(moving & flame_color_mask(rgb, p.flame_color),
+        cand = flame_morphology(flame_candidates(rgb, moving, p.flame_color),
                                 p.flame_morphology)
         regions = self.tracker.update(cand, frame)
         n = p.growth.frames
@@ -152,7 +192,7 @@ class FlameStream:
                 for k, v in c.items():
                     h[k] = h.get(k, 0) + v
             if self._gray_prev is not None and r.age <= p.flow.frames:
-                f = mean_flow(self._gray_prev, gray, r.mask, p.flow)
+                f = mean_flow(self._gray_prev, gray, r.mask, p.flow, r.rect)
                 if f is not None:
                     if "f0" not in h:
                         h["f0"] = f
@@ -183,11 +223,14 @@ class SmokeStream:
         self.background: NDArray[np.float32] | None = None
         self.confirmed: set[int] = set()
 
-    def step(self, rgb: NDArray[np.uint8], frame: int) -> tuple[NDArray[np.bool_], list[int],
-                                                                 list]:
-        """Candidate mask, confirmed region ids and live regions for this frame."""
+    def step(self, rgb: NDArray[np.uint8], frame: int, intensity: NDArray | None = None
+             ) -> tuple[NDArray[np.bool_], list[int], list]:
+        """Candidate mask, confirmed region ids and live regions for this frame.
+
+        ``intensity`` is the frame's :func:`_intensity` when the caller has it already.
+        """
         p = self.p
-        i = _intensity(rgb)
+        i = _intensity(rgb) if intensity is None else intensity
         if self.background is None:
             self.background = i.copy()  # static background: the first frame
         if len(self._hist) < 2:
@@ -196,10 +239,8 @@ class SmokeStream:
             moving = motion_map(i, self._hist[-1], self._hist[-2], self.background,
                                 p.motion.smoke_threshold)
         self._hist = (self._hist + [i])[-2:]
-        cand = moving & smoke_color_mask(rgb, p.smoke_color)
-        if self._rgb_prev is not None:  # absolute colour change below C_max
-            change = np.abs(rgb.astype(np.int16) - self._rgb_prev.astype(np.int16))
-            cand &= np.all(change < p.turbulence.max_color_change, axis=2)
+        cand = smoke_candidates(rgb, self._rgb_prev, moving, p.smoke_color,
+                                p.turbulence.max_color_change)
         self._rgb_prev = rgb
         cand = smoke_morphology(cand, p.smoke_morphology)
         regions = self.tracker.update(cand, frame)
@@ -207,7 +248,7 @@ class SmokeStream:
         for r in regions:
             if r.id in self.confirmed:
                 continue
-            omega, _, area = irregularity(r.mask)
+            omega, _, area = irregularity(r.crop())
             h = r.history
             if "omega" in h:
                 h.setdefault("domega", []).append(omega - h["omega"])
@@ -263,10 +304,11 @@ class QuickBlaze:
         sx, sy = w / aw, h / ah
         regions: list[FireRegion] = []
         fc = sc = None
+        intensity = _intensity(small)
         for kind, stream in (("flame", self.flame), ("smoke", self.smoke)):
             if stream is None:
                 continue
-            cand, confirmed, live = stream.step(small, self.frame)
+            cand, confirmed, live = stream.step(small, self.frame, intensity)
             if kind == "flame":
                 fc = cand
             else:

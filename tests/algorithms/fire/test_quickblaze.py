@@ -153,3 +153,64 @@ def test_bad_frames():
     with pytest.raises(ValidationError, match="streams"):
         QuickBlaze(streams=("water",))
     assert anton_detector().smoke is not None and anton_detector().flame is None
+
+
+def test_fast_paths_equal_the_reference_rules():
+    from algorithms.fire.quickblaze import flame_candidates, smoke_candidates
+
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+    rgb[:30] = np.sort(rgb[:30], axis=2)[..., ::-1]  # many R >= G >= B pixels
+    prev = rng.integers(0, 256, rgb.shape, dtype=np.uint8)
+    moving = rng.random((60, 80)) < 0.5
+    fp = FlameColorParams(red_threshold=150, intensity_threshold=100)
+    ref = moving & flame_color_mask(rgb, fp)
+    assert ref.sum() > 20
+    assert np.array_equal(flame_candidates(rgb, moving, fp), ref)
+    grey = np.repeat(rng.integers(0, 256, (60, 80, 1), dtype=np.uint8), 3, axis=2)
+    sp = SmokeColorParams()
+    change_ok = np.all(np.abs(grey.astype(int) - prev.astype(int)) < 60, axis=2)
+    ref = moving & smoke_color_mask(grey, sp) & change_ok
+    assert 0 < ref.sum() < moving.sum()
+    assert np.array_equal(smoke_candidates(grey, prev, moving, sp, 60), ref)
+    assert np.array_equal(smoke_candidates(grey, None, moving, sp, 60),
+                          moving & smoke_color_mask(grey, sp))
+    # Eqs. 2.1-2.3 through OpenCV equal the formulas
+    i0, i1, i2, bg = (rng.uniform(0, 255, (60, 80)).astype(np.float32) for _ in range(4))
+    t = rng.uniform(5, 60, (60, 80)).astype(np.float32)
+    m = motion_map(i0, i1, i2, bg, t)
+    assert np.array_equal(m, (np.abs(i0 - i1) > t) & (np.abs(i0 - i2) > t)
+                          & (np.abs(i0 - bg) > t))
+    b2, t2 = update_flame_background(bg, t, i0, m, 0.02)
+    b_ref = np.where(m, bg, 0.02 * bg + 0.98 * i0)
+    assert np.allclose(b2, b_ref, atol=1e-4)
+    assert np.allclose(t2, np.where(m, t, 0.02 * t + 0.98 * np.abs(i0 - b_ref)), atol=1e-3)
+
+
+def test_region_tracker_labels_inside_the_bounding_rectangle():
+    tr = RegionTracker()
+    a = np.zeros((50, 60), bool)
+    a[30:35, 40:46] = True
+    a[5:8, 2:4] = True
+    first = tr.update(a, 0)
+    assert sorted((r.birth_box.x, r.birth_box.y, r.birth_box.w, r.birth_box.h)
+                  for r in first) == [(2, 5, 2, 3), (40, 30, 6, 5)]
+    b = np.zeros_like(a)
+    b[31:37, 41:47] = True  # overlaps the second region: continued, not born
+    (r,) = tr.update(b, 1)
+    assert r.age == 1 and r.born == 0 and r.mask.sum() == 36
+    assert r.box.xyxy == (41.0, 31.0, 47.0, 37.0)
+    assert tr.update(np.zeros_like(a), 2) == []
+
+
+def test_region_ids_follow_the_whole_frame_label_order():
+    import cv2
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        m = cv2.dilate((rng.random((120, 160)) < 0.01).astype(np.uint8), np.ones((2, 2)))
+        m[: rng.integers(1, 40)] = 0
+        m[:, : rng.integers(1, 40)] = 0
+        _, _, stats, _ = cv2.connectedComponentsWithStats(m, 8)
+        regions = RegionTracker().update(m.astype(bool), 0)
+        assert [r.rect for r in regions] == [tuple(int(v) for v in s[:4]) for s in stats[1:]]
