@@ -6,10 +6,11 @@ Run: ``python benchmarks/bench_fire.py [--set benchmark] [--seed 2] [--clips DIR
 The videos are the ``fire-benchmark`` set (the scenario's seed and size: 30 videos of 10 s at
 15 fps, 320x240, generated in memory first), plus, with ``--clips``, every video in that folder
 (decoded to memory and resized to 320x240 first). Each video is run ``--repeat`` times through a
-fresh detector with the calibrated parameters and the best time is kept. Reported per detector:
-frames per second per video, their median and the worst video. ``quickblaze-2threads`` runs the
-flame and smoke streams of each frame on two threads (the parallel streams of Figure 2.1), to
-measure whether that pays here. Issue 5's goal: >= 400 fps for QuickBlaze, single process.
+fresh detector with the calibrated parameters and the best time is kept. Reported per set and
+detector: frames per second per video, their median and the worst video.
+``quickblaze-2threads`` runs the flame and smoke streams of each frame on two threads (the
+parallel streams of Figure 2.1), to measure whether that pays here. Issue 5's goal: >= 400 fps
+for QuickBlaze, single process.
 """
 
 from __future__ import annotations
@@ -59,35 +60,42 @@ def main() -> None:
     ap.add_argument("--out")
     args = ap.parse_args()
     params = load_quickblaze_params("default")
-    videos: dict[str, list[np.ndarray]] = {}
+    benchmark: dict[str, list[np.ndarray]] = {}
+    clips: dict[str, list[np.ndarray]] = {}
     ctx = RunContext(Path("."), args.seed, np.random.SeedSequence(args.seed),
                      lambda *a: None)
     for spec, _, frames, _ in generate_set(args.set, ctx, 10.0, 15.0):
-        videos[spec.name] = [f.rgb for f in frames]
+        benchmark[spec.name] = [f.rgb for f in frames]
     if args.clips:
         from recordings.video import VideoReader
 
         for p in sorted(Path(args.clips).iterdir()):
             if p.suffix.lower() in (".mp4", ".avi"):
-                videos[p.name] = [cv2.resize(fr.rgb, (320, 240), interpolation=cv2.INTER_AREA)
-                                  for _, fr in zip(range(600), VideoReader(p))]
-    res: dict = {"machine": machine(), "analysis_size": "320x240", "videos": len(videos),
-                 "repeat": args.repeat, "detectors": {}}
+                clips[p.name] = [cv2.resize(fr.rgb, (320, 240), interpolation=cv2.INTER_AREA)
+                                 for _, fr in zip(range(600), VideoReader(p))]
+    res: dict = {"machine": machine(), "analysis_size": "320x240", "repeat": args.repeat,
+                 "sets": {}}
+    groups = {f"fire-{args.set} (seed {args.seed})": benchmark, "clips": clips}
     with ThreadPoolExecutor(1) as pool:
-        for det in ("quickblaze", "flame", "smoke", "quickblaze-2threads"):
-            fps = {}
-            for name, frames in videos.items():
-                if det == "quickblaze-2threads":
-                    fps[name] = max(_fps_threads(frames, params, pool)
-                                    for _ in range(args.repeat))
-                else:
-                    fps[name] = max(_fps_single(frames, det, params) for _ in range(args.repeat))
-            worst = min(fps, key=fps.get)
-            res["detectors"][det] = {"median_fps": round(statistics.median(fps.values()), 1),
-                                     "worst_fps": round(fps[worst], 1), "worst_video": worst,
-                                     "fps": {k: round(v, 1) for k, v in fps.items()}}
-            print(f"{det}: median {statistics.median(fps.values()):.0f} fps, worst "
-                  f"{fps[worst]:.0f} fps ({worst})", flush=True)
+        for group, vids in groups.items():
+            if not vids:
+                continue
+            out = res["sets"][group] = {"videos": len(vids)}
+            for det in ("quickblaze", "flame", "smoke", "quickblaze-2threads"):
+                fps = {}
+                for name, frames in vids.items():
+                    if det == "quickblaze-2threads":
+                        fps[name] = max(_fps_threads(frames, params, pool)
+                                        for _ in range(args.repeat))
+                    else:
+                        fps[name] = max(_fps_single(frames, det, params)
+                                        for _ in range(args.repeat))
+                worst = min(fps, key=fps.get)
+                med = statistics.median(fps.values())
+                out[det] = {"median_fps": round(med, 1), "worst_fps": round(fps[worst], 1),
+                            "worst_video": worst, "fps": {k: round(v, 1) for k, v in fps.items()}}
+                print(f"{group}, {det}: median {med:.0f} fps, worst {fps[worst]:.0f} fps "
+                      f"({worst})", flush=True)
     emit(res, args.out)
 
 

@@ -35,7 +35,8 @@ class FireCalibrationConfig:
     red_threshold: list[int] = field(default_factory=lambda: [200, 215, 230])
     intensity_threshold: list[int] = field(default_factory=lambda: [120, 150])
     flow_growth_threshold: list[float] = field(default_factory=lambda: [0.0, 0.25, 0.5, 10.0])
-    smoke_threshold: list[float] = field(default_factory=lambda: [20.0, 40.0])
+    smoke_threshold: list[float] = field(default_factory=lambda: [6.0, 8.0, 12.0, 20.0, 40.0])
+    smoke_channel_difference: list[int] = field(default_factory=lambda: [10, 15, 20])
     omega_threshold: list[float] = field(default_factory=lambda: [0.25, 0.5, 1.0, 2.0])
 
 
@@ -80,6 +81,8 @@ def run(config: FireCalibrationConfig, ctx: RunContext) -> RunOutcome:
                       - table.flame_color.intensity_threshold) / 30
                 + abs(p.flow.growth_threshold - table.flow.growth_threshold) / 10
                 + abs(p.motion.smoke_threshold - table.motion.smoke_threshold) / 20
+                + abs(p.smoke_color.channel_difference
+                      - table.smoke_color.channel_difference) / 10
                 + abs(p.turbulence.omega_threshold - table.turbulence.omega_threshold) / 2
                 + (p.color_balance != table.color_balance))
 
@@ -93,9 +96,11 @@ def run(config: FireCalibrationConfig, ctx: RunContext) -> RunOutcome:
                     flow=replace(base.flow, growth_threshold=ft))
         trials["flame"].append((p, _score(p, ("flame",), videos)))
         ctx.progress(len(trials["flame"]), 0, "flame grid")
-    for cb, tau, om in itertools.product(config.color_balance, config.smoke_threshold,
-                                         config.omega_threshold):
+    for cb, tau, td, om in itertools.product(config.color_balance, config.smoke_threshold,
+                                             config.smoke_channel_difference,
+                                             config.omega_threshold):
         p = replace(base, color_balance=cb, motion=replace(base.motion, smoke_threshold=tau),
+                    smoke_color=replace(base.smoke_color, channel_difference=td),
                     turbulence=replace(base.turbulence, omega_threshold=om))
         trials["smoke"].append((p, _score(p, ("smoke",), videos)))
         ctx.progress(len(trials["smoke"]), 0, "smoke grid")
@@ -111,7 +116,7 @@ def run(config: FireCalibrationConfig, ctx: RunContext) -> RunOutcome:
     # one balance setting serves both streams: the flame stream's choice is kept (the smoke
     # stream's score with it is what metrics.json reports when they differ)
     chosen = replace(pf, motion=replace(pf.motion, smoke_threshold=ps.motion.smoke_threshold),
-                     turbulence=ps.turbulence)
+                     smoke_color=ps.smoke_color, turbulence=ps.turbulence)
     d = to_dict(chosen)
     d.pop("analysis_size", None)
     text = ("# QuickBlaze parameters calibrated by fire-calibrate on the calibration set only\n"

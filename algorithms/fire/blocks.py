@@ -114,9 +114,22 @@ class SmokeMorphologyParams:
 
 @dataclass(frozen=True, kw_only=True)
 class GrowthParams:
-    """Growth-rate analysis (2.2.6): ``n`` frames after a flame region's birth."""
+    """Growth-rate analysis (2.2.6): ``n`` frames after a flame region's birth.
+
+    Attributes
+    ----------
+    frames : int
+        The window ``n``.
+    repeat_windows : bool
+        The chapter analyses the ``n`` frames after a region's birth and leaves open what
+        becomes of a region that is not confirmed then but lives on (a small fire that grew
+        slowly in its first ``n`` frames). True: analyse it again over each following window
+        of ``n`` frames, from its box at the window's start. False: judge it once, as the
+        text can also be read.
+    """
 
     frames: int = 8
+    repeat_windows: bool = True
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -183,22 +183,27 @@ class FlameStream:
                                 p.flame_morphology)
         regions = self.tracker.update(cand, frame)
         n = p.growth.frames
+        window = max(n, p.flow.frames)
         for r in regions:
             if r.id in self.confirmed or r.age == 0:
                 continue
             h = r.history
-            if r.age <= n:
-                c = growth_counts(cand, r.birth_box, r.age)
+            start = h.get("start", 0)  # the age at which the current window began
+            step = r.age - start
+            if step <= 0:
+                continue
+            if step <= n:
+                c = growth_counts(cand, h.get("ref_box", r.birth_box), step)
                 for k, v in c.items():
                     h[k] = h.get(k, 0) + v
-            if self._gray_prev is not None and r.age <= p.flow.frames:
+            if self._gray_prev is not None and step <= p.flow.frames:
                 f = mean_flow(self._gray_prev, gray, r.mask, p.flow, r.rect)
                 if f is not None:
                     if "f0" not in h:
                         h["f0"] = f
                     else:
                         h.setdefault("flows", []).append(f - h["f0"])
-            if r.age == max(n, p.flow.frames):
+            if step == window:
                 up = h.get("up", 0)
                 grows_up = up > max(h.get("down", 0), h.get("left", 0), h.get("right", 0))
                 flows = h.get("flows", [])
@@ -206,6 +211,8 @@ class FlameStream:
                 h["fv"] = fv
                 if grows_up and fv > p.flow.growth_threshold:
                     self.confirmed.add(r.id)
+                elif p.growth.repeat_windows:  # a new window from the region's box now
+                    r.history = {"start": r.age, "ref_box": r.box}
         live = {r.id for r in regions}
         self.confirmed &= live
         self._gray_prev = gray

@@ -1,7 +1,7 @@
 name: fire-calibrate
 runner: fire_calibrate
 description: >
-  Tunes QuickBlaze on the fire-calibration videos only (grid over colour balance, R_T, I_T, F_T,
+  Tunes QuickBlaze on the fire-calibration videos only (grid over colour balance, R_T, I_T, F_T, the smoke colour T,
   tau and Omega_threshold): every fire detected, no distractor frame flagged, smallest mean delay.
   Writes quickblaze.yaml, which is then frozen for fire-benchmark.
 tags: [fire, calibration, slow]

@@ -22,7 +22,7 @@ SMALL = {
     "fire_calibrate": ["duration_s=2.0", "fps=8.0", "color_balance=[false]",
                        "red_threshold=[200]", "intensity_threshold=[120]",
                        "flow_growth_threshold=[0.0]", "smoke_threshold=[40.0]",
-                       "omega_threshold=[2.0]"],
+                       "smoke_channel_difference=[10]", "omega_threshold=[2.0]"],
 }
 
 SCENARIOS = sorted(library())

@@ -33,15 +33,15 @@ def scene(rng):
     return np.clip(img.astype(int) + rng.integers(-3, 4, img.shape), 0, 255).astype(np.uint8)
 
 
-def flame_frames(n=30, seed=0):
+def flame_frames(n=30, seed=0, heights=None):
     """A flame that grows upward from a base at (160, 200) and grows more turbulent: its rows
-    sway further from frame to frame as it grows."""
+    sway further from frame to frame as it grows (``heights``: its height per frame)."""
     rng = np.random.default_rng(seed)
     out = []
-    for k in range(n):
+    heights = [10 + 3 * k for k in range(n)] if heights is None else heights
+    for height in heights:
         img = scene(rng)
-        height = 10 + 3 * k
-        sway = 1 + k // 2
+        sway = 1 + (height - 10) // 6
         phase = rng.uniform(0, 2 * np.pi)
         for y in range(200 - height, 200):
             up = (200 - y) / max(height, 1)
@@ -214,3 +214,17 @@ def test_region_ids_follow_the_whole_frame_label_order():
         _, _, stats, _ = cv2.connectedComponentsWithStats(m, 8)
         regions = RegionTracker().update(m.astype(bool), 0)
         assert [r.rect for r in regions] == [tuple(int(v) for v in s[:4]) for s in stats[1:]]
+
+
+def test_a_flame_that_grows_late_is_confirmed_in_a_later_window():
+    """A flame that flickers in place for 12 frames and only then grows upward: judged once
+    (repeat_windows off) it is rejected for good; with repeated windows it is confirmed."""
+    frames = flame_frames(seed=4, heights=[16] * 12 + [16 + 3 * k for k in range(1, 25)])
+    p = calibrated()
+    found = {}
+    for repeat in (False, True):
+        q = replace(p, growth=replace(p.growth, repeat_windows=repeat))
+        det = mongkol_detector(q)
+        found[repeat] = next((i for i, f in enumerate(frames) if det.step(f).alarm), None)
+    assert found[False] is None
+    assert found[True] is not None and found[True] > 12
