@@ -46,6 +46,10 @@ def test_fire_bad_and_odd_inputs(tmp_path):
     empty.write_bytes(b"")
     with pytest.raises(RecordingFormatError, match="empty.mp4"):
         run_fire(empty, out_dir=tmp_path / "x")
+    zero = tmp_path / "zero.avi"  # a valid container with no frame in it
+    cv2.VideoWriter(str(zero), cv2.VideoWriter_fourcc(*"MJPG"), 10, (80, 60)).release()
+    with pytest.raises(RecordingFormatError, match="zero.avi: contains no decodable frame"):
+        run_fire(zero, out_dir=tmp_path / "x")
     black = write(tmp_path / "black.avi", [np.zeros((60, 80, 3), np.uint8)] * 10)
     ev = run_fire(black, out_dir=tmp_path / "k", write_video=False)
     assert ev["frames"] == 10 and ev["first_alarm_frame"] is None

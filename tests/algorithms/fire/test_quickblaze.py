@@ -148,6 +148,8 @@ def test_bad_frames():
     with pytest.raises(ValidationError, match=r"\(H, W, 3\) uint8"):
         det.step(np.zeros((10, 10), np.uint8))
     det.step(np.zeros((100, 100, 3), np.uint8))  # an all-black frame is processed
+    with pytest.raises(ValidationError, match="frame 1 is 100x101, earlier frames are 100x100"):
+        det.step(np.zeros((101, 100, 3), np.uint8))
     with pytest.raises(ValidationError, match="frame 1 is 50x50, earlier frames are 100x100"):
         det.step(np.zeros((50, 50, 3), np.uint8))
     with pytest.raises(ValidationError, match="streams"):
