@@ -1,0 +1,522 @@
+"""Dense textured-fruit segmentation (dissertation 4.2, after Fulkerson et al. 2009).
+
+Training (4.2.1): superpixels of every training image; dense SIFT; a dictionary of ``V`` visual
+words by k-means over ``D`` randomly chosen descriptors; per superpixel a histogram of the words
+of the descriptors centred in it, summed with those of the superpixels within ``N`` hops in the
+adjacency graph and L1-normalised; ``H`` histograms per image (half fruit, half not, each
+labelled by the majority of its pixels) train an RBF SVM (or an RBF on the chi-squared
+distance, as Fulkerson et al.'s code does) whose ``C`` and ``gamma`` are chosen by
+cross-validation; a CRF over the superpixel graph whose pairwise weight is fitted on training
+images by grid search on intersection-over-union.
+
+Testing (4.2.2): superpixels, words, histograms, the SVM's fruit probability per superpixel
+(the confidence map), a threshold, and optionally the CRF, solved exactly by a graph cut.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from algorithms.errors import ValidationError
+from algorithms.segmentation.dsift import DenseSiftParams, dense_sift
+from algorithms.segmentation.superpixels import (
+    SuperpixelGraph,
+    SuperpixelParams,
+    superpixel_graph,
+    superpixels,
+)
+
+__all__ = ["MODEL_FORMAT", "MODEL_VERSION", "CrfParams", "DenseSegmenter", "ImageFeatures",
+           "SegmentationParams", "SegmentationResult", "SvmParams", "crf_labels",
+           "image_features", "neighbour_histograms"]
+
+#: what a model file says it is, and the version of its layout
+MODEL_FORMAT = "vismon-dense-segmenter"
+MODEL_VERSION = 1
+
+Progress = Callable[[int, int, str], None]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SvmParams:
+    """The superpixel classifier (4.2.3).
+
+    Attributes
+    ----------
+    kernel : {'rbf', 'chi2'}
+        RBF on the L1-normalised histograms (the chapter), or an RBF on the chi-squared
+        distance (Fulkerson et al.'s code, ``K = exp(-gamma chi2(p, q))``).
+    c_grid, gamma_grid : list of float
+        Candidates for ``C`` and ``gamma`` (``gamma`` as a multiple of ``1 / mean distance``
+        of the training histograms, so the grid suits either kernel); chosen by
+        ``folds``-fold cross-validation.
+    folds : int
+    per_image : int
+        Training histograms drawn per image, half fruit and half not (4.2.3: 100).
+    threshold : float
+        A superpixel is fruit when its fruit probability exceeds this (4.2.3's threshold).
+    """
+
+    kernel: Literal["rbf", "chi2"] = "rbf"
+    c_grid: tuple[float, ...] = (1.0, 10.0, 100.0)
+    gamma_grid: tuple[float, ...] = (0.5, 1.0, 2.0)
+    folds: int = 3
+    per_image: int = 100
+    threshold: float = 0.5
+
+
+@dataclass(frozen=True, kw_only=True)
+class CrfParams:
+    """The CRF over the superpixel graph (Fulkerson et al. 2009).
+
+    Unary: ``-log p`` of each label from the SVM. Pairwise (Potts, between adjacent superpixels
+    that take different labels): ``weight * boundary_px / (1 + |Lab_i - Lab_j|)``. ``weight`` is
+    chosen from ``weight_grid`` on training images (largest mean intersection-over-union).
+    """
+
+    weight_grid: tuple[float, ...] = (0.0, 0.01, 0.03, 0.1, 0.3, 1.0)
+    min_probability: float = 1e-4
+
+
+@dataclass(frozen=True, kw_only=True)
+class SegmentationParams:
+    """All of the method's parameters (defaults: dissertation 4.2.3).
+
+    Attributes
+    ----------
+    words : int
+        Dictionary size ``V`` (100).
+    dictionary_descriptors : int
+        ``D``, descriptors drawn over all training images for k-means (1 000 000).
+    neighbours : int
+        ``N``: superpixels within this many hops join a histogram (4.3: 2 is best).
+    use_crf : bool
+    """
+
+    superpixels: SuperpixelParams = field(default_factory=SuperpixelParams)
+    sift: DenseSiftParams = field(default_factory=DenseSiftParams)
+    words: int = 100
+    dictionary_descriptors: int = 1_000_000
+    neighbours: int = 2
+    svm: SvmParams = field(default_factory=SvmParams)
+    crf: CrfParams = field(default_factory=CrfParams)
+    use_crf: bool = True
+
+    def __post_init__(self) -> None:
+        if self.words < 2:
+            raise ValidationError(f"words: expected >= 2, got {self.words}")
+        if self.dictionary_descriptors < self.words:
+            raise ValidationError("dictionary_descriptors: expected at least `words` "
+                                  f"({self.words}), got {self.dictionary_descriptors}")
+        if not 0 <= self.neighbours <= 10:
+            raise ValidationError(f"neighbours: expected 0..10, got {self.neighbours}")
+
+
+# --------------------------------------------------------------------------------------------
+# features
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class ImageFeatures:
+    """An image's superpixels, graph and, once a dictionary exists, its word counts.
+
+    Attributes
+    ----------
+    labels : (H, W) int32 superpixel ids
+    graph : SuperpixelGraph
+    descriptors : (M, 128) float32
+        Dense SIFT descriptors whose centre lies in the image.
+    owner : (M,) int64
+        Superpixel containing each descriptor's centre.
+    """
+
+    labels: NDArray[np.int32]
+    graph: SuperpixelGraph
+    descriptors: NDArray[np.float32]
+    owner: NDArray[np.int64]
+
+    def word_counts(self, centroids: NDArray[np.float32]) -> NDArray[np.float64]:
+        """(K, V) counts of each word among the descriptors of each superpixel."""
+        words = assign_words(self.descriptors, centroids)
+        v = len(centroids)
+        counts = np.bincount(self.owner * v + words, minlength=self.graph.n * v)
+        return counts.reshape(self.graph.n, v).astype(np.float64)
+
+
+def image_features(rgb: NDArray[np.uint8], params: SegmentationParams) -> ImageFeatures:
+    """Superpixels, their graph and the dense SIFT descriptors of one image."""
+    labels = superpixels(rgb, params.superpixels)
+    graph = superpixel_graph(labels, rgb)
+    ds = dense_sift(rgb, params.sift)
+    c = ds.centres()
+    h, w = labels.shape
+    xi = np.clip(np.floor(c[:, 0]).astype(np.int64), 0, w - 1)
+    yi = np.clip(np.floor(c[:, 1]).astype(np.int64), 0, h - 1)
+    return ImageFeatures(labels, graph, ds.flat(), labels[yi, xi].astype(np.int64))
+
+
+def assign_words(descriptors: NDArray[np.float32], centroids: NDArray[np.float32],
+                 chunk: int = 65536) -> NDArray[np.int64]:
+    """Nearest centroid of each descriptor (squared Euclidean), in chunks."""
+    c = centroids.astype(np.float32)
+    cc = np.einsum("ij,ij->i", c, c)
+    out = np.empty(len(descriptors), np.int64)
+    for s in range(0, len(descriptors), chunk):
+        d = descriptors[s:s + chunk]
+        out[s:s + chunk] = np.argmin(cc[None, :] - 2.0 * (d @ c.T), axis=1)
+    return out
+
+
+def neighbour_histograms(counts: NDArray[np.float64], graph: SuperpixelGraph, hops: int
+                         ) -> NDArray[np.float64]:
+    """Each superpixel's word counts summed over those within ``hops``, L1-normalised."""
+    summed = graph.within_hops(hops).astype(np.float64) @ counts
+    total = summed.sum(axis=1, keepdims=True)
+    return np.divide(summed, total, out=np.zeros_like(summed), where=total > 0)
+
+
+def majority_labels(labels: NDArray[np.int32], mask: NDArray[np.bool_], n: int
+                    ) -> NDArray[np.bool_]:
+    """Whether most pixels of each superpixel are in ``mask``."""
+    fruit = np.bincount(labels.ravel(), mask.ravel().astype(np.float64), minlength=n)
+    size = np.bincount(labels.ravel(), minlength=n)
+    return fruit * 2 > size
+
+
+# --------------------------------------------------------------------------------------------
+# SVM (kept as arrays so the model file needs no pickle)
+# --------------------------------------------------------------------------------------------
+
+
+def _distances(x: NDArray, y: NDArray, kernel: str) -> NDArray[np.float64]:
+    if kernel == "rbf":
+        xx = np.einsum("ij,ij->i", x, x)[:, None]
+        yy = np.einsum("ij,ij->i", y, y)[None, :]
+        return np.maximum(xx + yy - 2.0 * x @ y.T, 0.0)
+    from sklearn.metrics.pairwise import additive_chi2_kernel
+
+    return -additive_chi2_kernel(x, y)  # sum (x - y)^2 / (x + y)
+
+
+@dataclass(frozen=True, eq=False)
+class _Svm:
+    kernel: str
+    gamma: float
+    support: NDArray[np.float64]
+    dual: NDArray[np.float64]
+    intercept: float
+    prob_a: float
+    prob_b: float
+    c: float
+
+    def decision(self, x: NDArray) -> NDArray[np.float64]:
+        k = np.exp(-self.gamma * _distances(np.asarray(x, np.float64), self.support,
+                                            self.kernel))
+        return k @ self.dual + self.intercept
+
+    def probability(self, x: NDArray) -> NDArray[np.float64]:
+        """Platt-scaled probability of the fruit class."""
+        f = self.decision(x)
+        return 1.0 / (1.0 + np.exp(np.clip(self.prob_a * f + self.prob_b, -50, 50)))
+
+
+def _fit_svm(x: NDArray, y: NDArray[np.bool_], p: SvmParams, seed: int) -> _Svm:
+    from sklearn.model_selection import GridSearchCV, StratifiedKFold
+    from sklearn.svm import SVC
+
+    d = _distances(x, x, p.kernel)
+    scale = 1.0 / max(float(d[np.triu_indices(len(x), 1)].mean()), 1e-12)
+    grid = {"C": list(p.c_grid), "gamma": [g * scale for g in p.gamma_grid]}
+    folds = min(p.folds, int(y.sum()), int((~y).sum()))
+    if folds < 2:
+        raise ValidationError("training: need at least two fruit and two non-fruit superpixels")
+    kernel_d = d
+
+    def pre(gamma: float) -> NDArray:
+        return np.exp(-gamma * kernel_d)
+
+    best = None
+    cv = StratifiedKFold(folds, shuffle=True, random_state=seed)
+    for gamma in grid["gamma"]:
+        search = GridSearchCV(SVC(kernel="precomputed"), {"C": grid["C"]}, cv=cv)
+        search.fit(pre(gamma), y)
+        if best is None or search.best_score_ > best[0]:
+            best = (search.best_score_, gamma, search.best_params_["C"])
+    _, gamma, c = best
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import cross_val_predict
+
+    k = pre(gamma)
+    svc = SVC(kernel="precomputed", C=c).fit(k, y)
+    # Platt scaling on cross-validated decision values: P(fruit) = 1 / (1 + exp(A f + B))
+    f = cross_val_predict(SVC(kernel="precomputed", C=c), k, y, cv=cv,
+                          method="decision_function")
+    lr = LogisticRegression(C=1e6).fit(f[:, None], y)
+    sv = svc.support_
+    # SVC's decision is positive for classes_[1] (True = fruit)
+    return _Svm(p.kernel, float(gamma), x[sv].astype(np.float64),
+                svc.dual_coef_[0].astype(np.float64), float(svc.intercept_[0]),
+                float(-lr.coef_[0, 0]), float(-lr.intercept_[0]), float(c))
+
+
+# --------------------------------------------------------------------------------------------
+# CRF
+# --------------------------------------------------------------------------------------------
+
+
+def crf_labels(prob: NDArray[np.float64], graph: SuperpixelGraph, weight: float,
+               min_probability: float = 1e-4) -> NDArray[np.bool_]:
+    """Exact binary CRF labelling (graph cut) of the superpixels; True = fruit."""
+    import maxflow
+
+    p = np.clip(prob, min_probability, 1 - min_probability)
+    if weight <= 0 or graph.n == 0:
+        return p > 0.5
+    g = maxflow.Graph[float](graph.n, graph.adjacency.nnz)
+    nodes = g.add_nodes(graph.n)
+    # source side = fruit: a fruit node pays its sink capacity, -log p
+    g.add_grid_tedges(nodes, -np.log(1 - p), -np.log(p))
+    upper = sp.triu(graph.boundary_px, k=1).tocoo()
+    dlab = np.linalg.norm(graph.mean_lab[upper.row] - graph.mean_lab[upper.col], axis=1)
+    w = weight * upper.data / (1.0 + dlab)
+    for i, j, c in zip(upper.row.tolist(), upper.col.tolist(), w.tolist()):
+        g.add_edge(i, j, c, c)
+    g.maxflow()
+    return np.asarray(g.get_grid_segments(nodes)) == 0
+
+
+# --------------------------------------------------------------------------------------------
+# the segmenter
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class SegmentationResult:
+    """One image's output.
+
+    Attributes
+    ----------
+    mask : (H, W) bool
+        Fruit pixels (after the CRF when it is used).
+    confidence : (H, W) float32
+        The SVM's fruit probability of each pixel's superpixel.
+    superpixels : (H, W) int32
+    svm_mask : (H, W) bool
+        Fruit pixels before the CRF.
+    """
+
+    mask: NDArray[np.bool_]
+    confidence: NDArray[np.float32]
+    superpixels: NDArray[np.int32]
+    svm_mask: NDArray[np.bool_]
+
+
+def _check_pair(i: int, rgb: NDArray, mask: NDArray) -> None:
+    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
+            rgb.shape[2] != 3:
+        raise ValidationError(f"images[{i}]: expected an (H, W, 3) uint8 image, got "
+                              f"{getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', '')}")
+    if not isinstance(mask, np.ndarray) or mask.shape != rgb.shape[:2]:
+        raise ValidationError(f"masks[{i}]: expected an (H, W) mask of the image's size "
+                              f"{rgb.shape[:2]}, got {getattr(mask, 'shape', None)}")
+
+
+class DenseSegmenter:
+    """Train on images with fruit masks; segment new images (4.2.1-4.2.2).
+
+    Parameters
+    ----------
+    params : SegmentationParams
+    """
+
+    def __init__(self, params: SegmentationParams | None = None) -> None:
+        self.params = params or SegmentationParams()
+        self.centroids: NDArray[np.float32] | None = None
+        self.svm: _Svm | None = None
+        self.crf_weight: float = 0.0
+        self.training: dict = {}
+
+    # ---------------------------------------------------------------- training
+    def fit(self, images: Sequence[NDArray[np.uint8]], masks: Sequence[NDArray],
+            seed: int = 0, progress: Progress | None = None,
+            features: Sequence[ImageFeatures] | None = None) -> DenseSegmenter:
+        """Train the dictionary, the SVM and the CRF weight.
+
+        ``features`` (from :func:`image_features` with the same parameters) may be passed to
+        reuse work across several fits (e.g. one per ``N``).
+        """
+        if len(images) != len(masks) or not images:
+            raise ValidationError(f"images, masks: expected equal non-empty lists, got "
+                                  f"{len(images)} and {len(masks)}")
+        for i, (im, m) in enumerate(zip(images, masks)):
+            _check_pair(i, im, m)
+        report = progress or (lambda *a: None)
+        p = self.params
+        rng = np.random.default_rng(seed)
+        feats = list(features) if features is not None else []
+        for i, im in enumerate(images[len(feats):], start=len(feats)):
+            feats.append(image_features(im, p))
+            report(i + 1, len(images), "training features")
+        self.centroids = self.centroids if self.centroids is not None else \
+            train_dictionary(feats, p.words, p.dictionary_descriptors, rng)
+        xs, ys, hists, truths = [], [], [], []
+        for f, m in zip(feats, masks):
+            h = neighbour_histograms(f.word_counts(self.centroids), f.graph, p.neighbours)
+            t = majority_labels(f.labels, np.asarray(m, bool), f.graph.n)
+            hists.append(h)
+            truths.append(t)
+            half = p.svm.per_image // 2
+            for want in (True, False):
+                idx = np.flatnonzero(t == want)
+                if idx.size:
+                    pick = rng.choice(idx, size=min(half, idx.size), replace=False)
+                    xs.append(h[pick])
+                    ys.append(np.full(len(pick), want))
+        x, y = np.concatenate(xs), np.concatenate(ys)
+        self.svm = _fit_svm(x, y, p.svm, seed)
+        report(1, 1, "svm")
+        # CRF weight: best mean IoU of the training images' superpixel labellings
+        scores = {}
+        for wgt in p.crf.weight_grid:
+            ious = []
+            for f, h, m in zip(feats, hists, masks):
+                lab = crf_labels(self.svm.probability(h), f.graph, wgt, p.crf.min_probability)
+                pred = lab[f.labels]
+                m = np.asarray(m, bool)
+                union = (pred | m).sum()
+                ious.append((pred & m).sum() / union if union else 1.0)
+            scores[wgt] = float(np.mean(ious))
+        self.crf_weight = max(scores, key=lambda k: (scores[k], -k))
+        self.training = {"images": len(images), "histograms": len(x), "fruit_histograms":
+                         int(y.sum()), "svm_c": self.svm.c, "svm_gamma": self.svm.gamma,
+                         "support_vectors": len(self.svm.support), "crf_weight":
+                         self.crf_weight, "crf_iou_by_weight": scores}
+        return self
+
+    # ---------------------------------------------------------------- testing
+    def predict(self, rgb: NDArray[np.uint8], features: ImageFeatures | None = None,
+                use_crf: bool | None = None) -> SegmentationResult:
+        """Segment one image (``features`` reuses :func:`image_features` output)."""
+        if self.svm is None or self.centroids is None:
+            raise ValidationError("model: not trained (call fit or load a model file)")
+        _check_pair(0, rgb, np.zeros(rgb.shape[:2], bool))
+        p = self.params
+        f = features or image_features(rgb, p)
+        h = neighbour_histograms(f.word_counts(self.centroids), f.graph, p.neighbours)
+        prob = self.svm.probability(h)
+        svm_lab = prob > p.svm.threshold
+        crf = p.use_crf if use_crf is None else use_crf
+        lab = crf_labels(prob, f.graph, self.crf_weight, p.crf.min_probability) if crf \
+            else svm_lab
+        return SegmentationResult(lab[f.labels], prob[f.labels].astype(np.float32), f.labels,
+                                  svm_lab[f.labels])
+
+    # ---------------------------------------------------------------- files
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the model (``.npz``: arrays and a JSON header, no pickle), atomically."""
+        if self.svm is None or self.centroids is None:
+            raise ValidationError("model: not trained")
+        import tempfile
+
+        path = Path(path)
+        header = {"format": MODEL_FORMAT, "version": MODEL_VERSION,
+                  "params": _params_to_dict(self.params), "svm": {
+                      "kernel": self.svm.kernel, "gamma": self.svm.gamma, "c": self.svm.c,
+                      "intercept": self.svm.intercept, "prob_a": self.svm.prob_a,
+                      "prob_b": self.svm.prob_b}, "crf_weight": self.crf_weight,
+                  "training": self.training}
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".part.npz", dir=path.parent)
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, header=np.array(json.dumps(header)),
+                                centroids=self.centroids, support=self.svm.support,
+                                dual=self.svm.dual)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> DenseSegmenter:
+        """Read a model written by :meth:`save`; a wrong file gives an error naming it."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                header = json.loads(str(z["header"]))
+                arrays = {k: z[k] for k in ("centroids", "support", "dual")}
+        except FileNotFoundError:
+            raise ValidationError(f"{path}: no such model file") from None
+        except (OSError, ValueError, KeyError, json.JSONDecodeError) as exc:
+            raise ValidationError(f"{path}: not a segmentation model written by testbed "
+                                  f"segment train ({type(exc).__name__}: {exc})") from None
+        if header.get("format") != MODEL_FORMAT:
+            raise ValidationError(f"{path}: format {header.get('format')!r}, expected "
+                                  f"{MODEL_FORMAT!r}")
+        if header.get("version") != MODEL_VERSION:
+            raise ValidationError(f"{path}: model version {header.get('version')}, this "
+                                  f"testbed reads version {MODEL_VERSION}; retrain the model")
+        params = _params_from_dict(header["params"])
+        c, s, d = arrays["centroids"], arrays["support"], arrays["dual"]
+        if c.shape != (params.words, 128) or s.ndim != 2 or s.shape[1] != params.words or \
+                d.shape != (len(s),):
+            raise ValidationError(f"{path}: inconsistent arrays (centroids {c.shape}, support "
+                                  f"{s.shape}, dual {d.shape}) for {params.words} words")
+        m = cls(params)
+        m.centroids = c.astype(np.float32)
+        sv = header["svm"]
+        m.svm = _Svm(sv["kernel"], float(sv["gamma"]), s, d, float(sv["intercept"]),
+                     float(sv["prob_a"]), float(sv["prob_b"]), float(sv["c"]))
+        m.crf_weight = float(header["crf_weight"])
+        m.training = header.get("training", {})
+        return m
+
+
+def train_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
+                     rng: np.random.Generator) -> NDArray[np.float32]:
+    """k-means (mini-batch) centroids of ``count`` descriptors drawn over all images."""
+    from sklearn.cluster import MiniBatchKMeans
+
+    sizes = np.array([len(f.descriptors) for f in feats])
+    total = int(sizes.sum())
+    if total < words:
+        raise ValidationError(f"training: {total} descriptors, fewer than {words} words")
+    pick = np.sort(rng.choice(total, size=min(count, total), replace=False))
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    sample = np.concatenate([f.descriptors[pick[(pick >= a) & (pick < b)] - a]
+                             for f, a, b in zip(feats, starts[:-1], starts[1:])])
+    km = MiniBatchKMeans(n_clusters=words, batch_size=4096, n_init=3, max_iter=50,
+                         random_state=int(rng.integers(2**31 - 1)))
+    km.fit(sample)
+    return km.cluster_centers_.astype(np.float32)
+
+
+def _params_to_dict(p: SegmentationParams) -> dict:
+    return asdict(p)
+
+
+def _params_from_dict(d: dict) -> SegmentationParams:
+    try:
+        return replace(
+            SegmentationParams(),
+            superpixels=SuperpixelParams(**d["superpixels"]),
+            sift=DenseSiftParams(**d["sift"]),
+            svm=SvmParams(**{k: tuple(v) if isinstance(v, list) else v
+                             for k, v in d["svm"].items()}),
+            crf=CrfParams(**{k: tuple(v) if isinstance(v, list) else v
+                             for k, v in d["crf"].items()}),
+            **{k: d[k] for k in ("words", "dictionary_descriptors", "neighbours", "use_crf")})
+    except (KeyError, TypeError) as exc:
+        raise ValidationError(f"model parameters: {exc}") from None
+

@@ -1,0 +1,78 @@
+"""Segmentation scores as Table 4.1 reports them.
+
+- pixel accuracy: pixels whose fruit / non-fruit label is right, over all pixels;
+- hits and misses: each fruit seen in a frame (its visible pixels: those of one instance id when
+  instance maps are given, as a simulator knows them, else each 8-connected region of the truth
+  mask), with at least ``min_fruit_px`` visible pixels, is hit when at least ``hit_fraction``
+  of them are predicted fruit, missed otherwise; rates are over all fruits of all frames;
+- false alarms (per frame): predicted fruit pixels outside the truth fruit mask, as a fraction
+  of the frame's pixels, averaged over frames.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.errors import ValidationError
+
+__all__ = ["SegmentationScores", "score_frames"]
+
+
+@dataclass(frozen=True)
+class SegmentationScores:
+    """Table 4.1's columns over a set of frames (fractions in [0, 1])."""
+
+    pixel_accuracy: float
+    hit_rate: float
+    miss_rate: float
+    false_alarm_rate: float
+    fruits: int
+    hits: int
+    frames: int
+    iou: float
+
+
+def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
+                 instances: Sequence[NDArray] | None = None, hit_fraction: float = 0.5,
+                 min_fruit_px: int = 20) -> SegmentationScores:
+    """Score predicted fruit masks against truth masks (see the module docstring).
+
+    ``instances`` (optional, one int map per frame) names the fruit each truth pixel belongs
+    to; without it each connected region of the truth mask counts as one fruit.
+    """
+    if len(predicted) != len(truth) or not truth:
+        raise ValidationError(f"predicted, truth: expected equal non-empty lists, got "
+                              f"{len(predicted)} and {len(truth)}")
+    if instances is not None and len(instances) != len(truth):
+        raise ValidationError(f"instances: expected {len(truth)} maps, got {len(instances)}")
+    correct = total = fruits = hits = 0
+    fa, inter, union = [], 0, 0
+    for i, (p, t) in enumerate(zip(predicted, truth)):
+        p, t = np.asarray(p, bool), np.asarray(t, bool)
+        if p.shape != t.shape:
+            raise ValidationError(f"predicted[{i}]: shape {p.shape}, truth {t.shape}")
+        correct += int((p == t).sum())
+        total += p.size
+        fa.append(float((p & ~t).sum()) / p.size)
+        inter += int((p & t).sum())
+        union += int((p | t).sum())
+        if instances is not None:
+            ids = np.where(t, np.asarray(instances[i]), -1)
+        else:
+            _, ids = cv2.connectedComponents(t.astype(np.uint8), connectivity=8)
+            ids = np.where(t, ids, -1)
+        flat = ids[t]
+        if flat.size:
+            uniq, inv, size = np.unique(flat, return_inverse=True, return_counts=True)
+            covered = np.bincount(inv, p[t].astype(np.float64), minlength=len(uniq))
+            keep = (size >= min_fruit_px) & (uniq >= 0)
+            fruits += int(keep.sum())
+            hits += int(((covered / size >= hit_fraction) & keep).sum())
+    return SegmentationScores(correct / total, hits / fruits if fruits else float("nan"),
+                              1 - hits / fruits if fruits else float("nan"), float(np.mean(fa)),
+                              fruits, hits, len(truth), inter / union if union else 1.0)

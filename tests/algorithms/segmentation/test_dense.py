@@ -1,0 +1,149 @@
+"""Dense segmentation on small synthetic images: same colour, different texture."""
+
+import numpy as np
+import pytest
+
+from algorithms.errors import ValidationError
+from algorithms.segmentation.baselines import ColorBackprojection, SparseKeypoints
+from algorithms.segmentation.dense import (
+    DenseSegmenter,
+    SegmentationParams,
+    SvmParams,
+    crf_labels,
+    image_features,
+    neighbour_histograms,
+)
+from algorithms.segmentation.metrics import score_frames
+from algorithms.segmentation.superpixels import (
+    SuperpixelParams,
+    superpixel_graph,
+    superpixels,
+)
+
+H, W = 96, 128
+BASE = np.array([96, 128, 64], float)  # one green for leaves and fruit
+
+
+def textured(seed, fruit_centres=((64, 48),)):
+    """Leaves: long diagonal stripes; fruit: an ellipse of round 'eyes'. Same mean colour."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:H, 0:W].astype(float)
+    phase = rng.uniform(0, 2 * np.pi)
+    leaves = 30 * np.sin((xx + yy) * 2 * np.pi / 9 + phase)
+    img = BASE[None, None, :] + leaves[..., None]
+    mask = np.zeros((H, W), bool)
+    for cx, cy in fruit_centres:
+        cx, cy = cx + rng.uniform(-6, 6), cy + rng.uniform(-4, 4)
+        m = ((xx - cx) / 22) ** 2 + ((yy - cy) / 16) ** 2 < 1
+        eyes = 30 * np.cos(xx * 2 * np.pi / 6) * np.cos(yy * 2 * np.pi / 6)
+        img[m] = BASE + eyes[m][:, None]
+        mask |= m
+    img += rng.normal(0, 3, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8), mask
+
+
+def small_params(**kw):
+    return SegmentationParams(superpixels=SuperpixelParams(method="slic", slic_region_px=60),
+                              words=20, dictionary_descriptors=20000,
+                              svm=SvmParams(per_image=40, c_grid=(1.0, 10.0),
+                                            gamma_grid=(1.0,)), **kw)
+
+
+def test_superpixel_graph_adjacency_boundaries_and_hops():
+    labels = np.array([[0, 0, 1, 1], [0, 0, 1, 1], [2, 2, 3, 3]], np.int32)
+    rgb = np.zeros((3, 4, 3), np.uint8)
+    rgb[labels == 3] = 255
+    g = superpixel_graph(labels, rgb)
+    assert g.n == 4
+    a = g.adjacency.toarray()
+    assert a.tolist() == [[0, 1, 1, 0], [1, 0, 0, 1], [1, 0, 0, 1], [0, 1, 1, 0]]
+    assert g.boundary_px[0, 1] == 2 and g.boundary_px[0, 2] == 2 and g.boundary_px[2, 3] == 1
+    assert g.within_hops(0).toarray().sum() == 4
+    assert g.within_hops(2).toarray().all()
+    assert g.mean_lab[3, 0] == pytest.approx(100, abs=0.5) and g.size_px.tolist() == [4, 4, 2, 2]
+    with pytest.raises(ValidationError, match="labels: expected shape"):
+        superpixel_graph(labels[:2], rgb)
+
+
+def test_quickshift_is_the_default_and_labels_are_dense():
+    img, _ = textured(0)
+    lab = superpixels(img)
+    assert lab.min() == 0 and len(np.unique(lab)) == lab.max() + 1
+    assert 20 < lab.max() < 2000
+    with pytest.raises(ValidationError, match="method"):
+        SuperpixelParams(method="watershed")
+    with pytest.raises(ValidationError, match=r"rgb: expected an \(H, W, 3\) uint8"):
+        superpixels(np.zeros((5, 5), np.uint8))
+
+
+def test_neighbour_histograms_are_l1_and_grow_with_hops():
+    img, _ = textured(1)
+    p = small_params()
+    f = image_features(img, p)
+    counts = np.random.default_rng(0).integers(0, 5, (f.graph.n, 20)).astype(float)
+    h0, h2 = neighbour_histograms(counts, f.graph, 0), neighbour_histograms(counts, f.graph, 2)
+    ok = counts.sum(1) > 0
+    assert np.allclose(h0[ok].sum(1), 1) and np.allclose(h2.sum(1), 1)
+    assert (h2 > 0).sum() > (h0 > 0).sum()  # denser with neighbours
+
+
+def test_crf_smooths_an_isolated_superpixel_and_weight_zero_is_the_threshold():
+    labels = np.repeat(np.arange(5, dtype=np.int32)[None, :], 4, axis=0).repeat(4, axis=1)
+    g = superpixel_graph(labels, np.full((4, 20, 3), 100, np.uint8))
+    prob = np.array([0.9, 0.9, 0.4, 0.9, 0.9])
+    assert crf_labels(prob, g, 0.0).tolist() == [True, True, False, True, True]
+    assert crf_labels(prob, g, 1.0).all()
+
+
+def test_texture_decides_where_colour_fails(tmp_path):
+    train = [textured(s) for s in range(6)]
+    test = [textured(100 + s, ((40, 40), (90, 60))) for s in range(3)]
+    seg = DenseSegmenter(small_params(neighbours=0)).fit(*zip(*train), seed=0)
+    pred = [seg.predict(im).mask for im, _ in test]
+    dense = score_frames(pred, [m for _, m in test])
+    colour = ColorBackprojection().fit(*zip(*train))
+    col = score_frames([colour.predict(im) for im, _ in test], [m for _, m in test])
+    assert dense.pixel_accuracy > 0.88 and dense.hit_rate == 1.0, dense
+    assert dense.iou > col.iou + 0.2, (dense, col)
+    # the model file round-trips and is validated
+    path = seg.save(tmp_path / "m.npz")
+    again = DenseSegmenter.load(path)
+    r1, r2 = seg.predict(test[0][0]), again.predict(test[0][0])
+    assert np.array_equal(r1.mask, r2.mask) and np.allclose(r1.confidence, r2.confidence)
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, x=np.zeros(3))
+    with pytest.raises(ValidationError, match="bad.npz: not a segmentation model"):
+        DenseSegmenter.load(bad)
+    with pytest.raises(ValidationError, match="no such model file"):
+        DenseSegmenter.load(tmp_path / "none.npz")
+
+
+def test_sparse_keypoint_baseline_runs_and_masks_are_closed():
+    train = [textured(s) for s in range(4)]
+    sk = SparseKeypoints().fit(*zip(*train))
+    im, m = textured(50)
+    pred = sk.predict(im)
+    assert pred.shape == m.shape and pred.dtype == bool
+
+
+def test_scores_define_hits_misses_and_false_alarms():
+    t = np.zeros((10, 10), bool)
+    t[1:4, 1:4] = True
+    t[6:9, 6:9] = True
+    p = np.zeros_like(t)
+    p[1:4, 1:4] = True
+    p[0, 9] = True
+    s = score_frames([p], [t], min_fruit_px=1)
+    assert (s.fruits, s.hits) == (2, 1) and s.hit_rate == 0.5 and s.miss_rate == 0.5
+    assert s.false_alarm_rate == pytest.approx(0.01)
+    assert s.pixel_accuracy == pytest.approx(1 - 10 / 100)
+    with pytest.raises(ValidationError, match="predicted"):
+        score_frames([p], [])
+
+
+def test_training_input_errors():
+    img, m = textured(0)
+    with pytest.raises(ValidationError, match=r"masks\[0\]"):
+        DenseSegmenter(small_params()).fit([img], [m[:10]])
+    with pytest.raises(ValidationError, match="not trained"):
+        DenseSegmenter().predict(img)
