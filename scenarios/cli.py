@@ -151,6 +151,41 @@ def _cmd_fire(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_segment(args: argparse.Namespace) -> int:
+    from scenarios.segment import predict_files, train_files
+
+    progress, close = _progress_bar()
+    try:
+        if args.segment_command == "train":
+            from dataclasses import replace
+
+            from algorithms.segmentation.dense import SegmentationParams
+            from algorithms.segmentation.superpixels import SuperpixelParams
+
+            params = replace(SegmentationParams(), neighbours=args.neighbours,
+                             use_crf=not args.no_crf,
+                             superpixels=SuperpixelParams(method=args.superpixels))
+            s = train_files(args.images, args.masks, args.out, seed=args.seed, params=params,
+                            max_side=args.max_side, progress=progress)
+            close()
+            print(f"segment train: {s['images']} images, {s['histograms']} training "
+                  f"histograms, C {s['svm_c']:g}, CRF weight {s['crf_weight']:g}, "
+                  f"{s['train_s']:.0f} s; model: {s['model']}")
+        else:
+            s = predict_files(args.model, args.images, args.out, masks=args.masks,
+                              max_side=args.max_side, progress=progress)
+            close()
+            score = s.get("scores")
+            extra = (f"; pixel accuracy {100 * score['pixel_accuracy']:.2f} %, hits "
+                     f"{100 * score['hit_rate']:.1f} %, false alarms "
+                     f"{100 * score['false_alarm_rate']:.3f} %" if score else "")
+            print(f"segment predict: {len(s['images'])} images, "
+                  f"{s['median_seconds_per_image']:.2f} s each{extra}; results in {args.out}")
+    finally:
+        close()
+    return 0
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
@@ -237,6 +272,28 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--params", help="QuickBlaze parameter YAML (default: the calibrated one)")
     s.add_argument("--out", help="output folder (default runs/fire)")
     s.set_defaults(func=_cmd_fire)
+    s = sub.add_parser("segment", help="dense fruit segmentation on image files (chapter 4)")
+    seg = s.add_subparsers(dest="segment_command", required=True)
+    t = seg.add_parser("train", help="train a model on an image + mask folder")
+    t.add_argument("--images", required=True, help="folder of images")
+    t.add_argument("--masks", required=True, help="folder of masks (matched by file stem) or a "
+                   "VIA annotation JSON")
+    t.add_argument("--out", required=True, help="model file to write (.npz)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--neighbours", type=int, default=2, help="N: superpixels within N hops "
+                   "join each histogram (default 2, the chapter's best)")
+    t.add_argument("--superpixels", choices=["quickshift", "slic"], default="quickshift")
+    t.add_argument("--no-crf", action="store_true", help="no CRF post-processing")
+    t.add_argument("--max-side", type=int, help="downscale images whose longer side exceeds "
+                   "this")
+    t.set_defaults(func=_cmd_segment)
+    t = seg.add_parser("predict", help="segment images with a trained model")
+    t.add_argument("model", help="model file written by segment train")
+    t.add_argument("images", nargs="+", help="image files or folders")
+    t.add_argument("--out", required=True, help="output folder")
+    t.add_argument("--masks", help="truth masks (folder or VIA JSON) to score against")
+    t.add_argument("--max-side", type=int, help="downscale as in training")
+    t.set_defaults(func=_cmd_segment)
     s = sub.add_parser("sweep", help="run a sweep: scenarios x overrides x seeds")
     s.add_argument("sweep", help="sweep name (testbed list) or sweep YAML file")
     s.add_argument("--backend", choices=["local", "ray"], default="local",

@@ -1,0 +1,167 @@
+"""Image + mask folders, the form segmentation data sets come in.
+
+- Images: every ``.png``, ``.jpg``, ``.jpeg``, ``.bmp`` or ``.tif(f)`` file of a folder (sorted
+  by name), read as RGB.
+- Masks: either a folder of mask images matched to the images by file stem (``img_001.jpg`` ->
+  ``img_001.png``, also ``img_001_mask.png`` / ``img_001_L.png``), where a pixel is foreground
+  when any channel is non-zero (or equals ``color`` when given, as in label images that code
+  classes by colour); or a VIA annotation file (VGG Image Annotator JSON, ``polygon``, ``rect``,
+  ``circle`` and ``ellipse`` regions) that names the images.
+
+Masks must have the image's size; an image without a mask is an error naming it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from recordings.errors import RecordingFormatError
+
+__all__ = ["IMAGE_SUFFIXES", "LabeledImage", "list_images", "read_image", "read_image_masks",
+           "write_mask_png"]
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+_MASK_SUFFIXES = ("", "_mask", "_L", "-mask", "_gt")
+
+
+@dataclass(frozen=True, eq=False)
+class LabeledImage:
+    """An image (H, W, 3) uint8 RGB, its foreground mask (H, W) bool and where it came from."""
+
+    name: str
+    rgb: NDArray[np.uint8]
+    mask: NDArray[np.bool_]
+    path: Path
+
+
+def list_images(folder: str | os.PathLike[str]) -> list[Path]:
+    """The image files of a folder, sorted by name."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise RecordingFormatError(f"{folder}: no such image folder")
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise RecordingFormatError(f"{folder}: no image files ({', '.join(IMAGE_SUFFIXES)})")
+    return files
+
+
+def read_image(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
+    """An image file as (H, W, 3) uint8 RGB (grayscale is replicated)."""
+    path = Path(path)
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise RecordingFormatError(f"{path}: not a readable image")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def _mask_file(folder: Path, stem: str) -> Path | None:
+    for suffix in _MASK_SUFFIXES:
+        for ext in IMAGE_SUFFIXES:
+            p = folder / f"{stem}{suffix}{ext}"
+            if p.is_file():
+                return p
+    return None
+
+
+def _read_mask(path: Path, shape: tuple[int, int], color: Sequence[int] | None
+               ) -> NDArray[np.bool_]:
+    m = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if m is None:
+        raise RecordingFormatError(f"{path}: not a readable mask image")
+    if m.shape[:2] != shape:
+        raise RecordingFormatError(f"{path}: mask is {m.shape[1]}x{m.shape[0]}, its image is "
+                                   f"{shape[1]}x{shape[0]}")
+    if color is not None:
+        if m.ndim != 3:
+            raise RecordingFormatError(f"{path}: --mask-color needs a colour mask, got a "
+                                       "single-channel image")
+        rgb = cv2.cvtColor(m[..., :3], cv2.COLOR_BGR2RGB)
+        return np.all(rgb == np.asarray(color, rgb.dtype), axis=2)
+    return m.reshape(shape[0], shape[1], -1).any(axis=2)
+
+
+def _via_masks(path: Path) -> dict[str, list[dict]]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise RecordingFormatError(f"{path}: not a VIA annotation file ({exc})") from None
+    if isinstance(data, dict) and "_via_img_metadata" in data:
+        data = data["_via_img_metadata"]
+    if not isinstance(data, dict):
+        raise RecordingFormatError(f"{path}: expected a VIA JSON object of images")
+    out: dict[str, list[dict]] = {}
+    for key, entry in data.items():
+        if not isinstance(entry, dict) or "filename" not in entry:
+            raise RecordingFormatError(f"{path}: entry {key!r} has no 'filename'")
+        regions = entry.get("regions", [])
+        if isinstance(regions, dict):  # VIA 1.x stores regions as an object
+            regions = list(regions.values())
+        out[entry["filename"]] = [r.get("shape_attributes", {}) for r in regions]
+    return out
+
+
+def _draw_via(shapes: list[dict], shape: tuple[int, int], where: str) -> NDArray[np.bool_]:
+    m = np.zeros(shape, np.uint8)
+    for s in shapes:
+        kind = s.get("name")
+        try:
+            if kind in ("polygon", "polyline"):
+                pts = np.stack([s["all_points_x"], s["all_points_y"]], axis=1).astype(np.int32)
+                cv2.fillPoly(m, [pts], 1)
+            elif kind == "rect":
+                x, y, w, h = (int(round(s[k])) for k in ("x", "y", "width", "height"))
+                m[max(0, y):y + h, max(0, x):x + w] = 1
+            elif kind == "circle":
+                cv2.circle(m, (int(round(s["cx"])), int(round(s["cy"]))), int(round(s["r"])),
+                           1, -1)
+            elif kind == "ellipse":
+                cv2.ellipse(m, (int(round(s["cx"])), int(round(s["cy"]))),
+                            (int(round(s["rx"])), int(round(s["ry"]))),
+                            float(np.degrees(s.get("theta", 0.0))), 0, 360, 1, -1)
+            else:
+                raise RecordingFormatError(f"{where}: unsupported VIA region shape {kind!r}")
+        except KeyError as exc:
+            raise RecordingFormatError(f"{where}: VIA {kind} region lacks {exc}") from None
+    return m.astype(bool)
+
+
+def read_image_masks(images: str | os.PathLike[str], masks: str | os.PathLike[str], *,
+                     color: Sequence[int] | None = None) -> Iterator[LabeledImage]:
+    """Yield each image of ``images`` with its mask from ``masks`` (folder or VIA JSON)."""
+    files = list_images(images)
+    masks = Path(masks)
+    via = _via_masks(masks) if masks.is_file() else None
+    if via is None and not masks.is_dir():
+        raise RecordingFormatError(f"{masks}: no such mask folder or VIA annotation file")
+    for f in files:
+        rgb = read_image(f)
+        if via is not None:
+            if f.name not in via:
+                raise RecordingFormatError(f"{masks}: no annotation for image {f.name}")
+            mask = _draw_via(via[f.name], rgb.shape[:2], f"{masks} ({f.name})")
+        else:
+            mp = _mask_file(masks, f.stem)
+            if mp is None:
+                raise RecordingFormatError(f"{f}: no mask in {masks} (looked for {f.stem}"
+                                           "[_mask|_L|-mask|_gt].png/jpg/...)")
+            mask = _read_mask(mp, rgb.shape[:2], color)
+        yield LabeledImage(f.stem, rgb, mask, f)
+
+
+def write_mask_png(path: str | os.PathLike[str], mask: NDArray) -> Path:
+    """Write a mask as an 8-bit PNG (255 = foreground) atomically."""
+    from recordings.atomic import atomic_path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        if not cv2.imwrite(str(tmp), np.asarray(mask, bool).astype(np.uint8) * 255):
+            raise RecordingFormatError(f"{path}: could not write the PNG")
+    return path

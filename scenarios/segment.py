@@ -1,0 +1,132 @@
+"""``testbed segment train`` and ``testbed segment predict``: the dense segmenter on image files.
+
+``train --images DIR --masks DIR_OR_VIA_JSON --out MODEL.npz`` fits the dictionary, SVM and CRF
+on an image + mask folder (see :mod:`recordings.image_masks`) and writes a versioned model
+file. ``predict MODEL IMAGES... --out DIR`` writes, per image, ``<stem>_mask.png`` (255 =
+fruit), ``<stem>_confidence.png`` (the SVM's fruit probability x 255) and
+``<stem>_overlay.png`` (fruit outlined on the image), and ``summary.json``; with ``--masks``
+it also scores the predictions (pixel accuracy, hits, misses, false alarms).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from algorithms.segmentation.dense import DenseSegmenter, SegmentationParams
+from algorithms.segmentation.metrics import score_frames
+from recordings.atomic import write_text_atomic
+from recordings.errors import RecordingFormatError
+from recordings.image_masks import (
+    IMAGE_SUFFIXES,
+    list_images,
+    read_image,
+    read_image_masks,
+    write_mask_png,
+)
+
+__all__ = ["overlay", "predict_files", "train_files"]
+
+Progress = Callable[[int, int, str], None]
+
+
+def train_files(images: str | Path, masks: str | Path, out: str | Path, *,
+                params: SegmentationParams | None = None, seed: int = 0,
+                max_side: int | None = None, progress: Progress | None = None) -> dict:
+    """Train on an image + mask folder; write the model; return its training summary."""
+    data = list(read_image_masks(images, masks))
+    rgbs, ms = [], []
+    for d in data:
+        rgb, m = _fit_size(d.rgb, max_side), d.mask
+        if rgb.shape[:2] != m.shape:
+            m = cv2.resize(m.astype(np.uint8), (rgb.shape[1], rgb.shape[0]),
+                           interpolation=cv2.INTER_NEAREST).astype(bool)
+        rgbs.append(rgb)
+        ms.append(m)
+    t0 = time.perf_counter()
+    seg = DenseSegmenter(params).fit(rgbs, ms, seed=seed, progress=progress)
+    path = seg.save(out)
+    return {"model": str(path), "images": len(rgbs), "train_s": time.perf_counter() - t0,
+            **seg.training}
+
+
+def _fit_size(rgb: np.ndarray, max_side: int | None) -> np.ndarray:
+    if not max_side or max(rgb.shape[:2]) <= max_side:
+        return rgb
+    s = max_side / max(rgb.shape[:2])
+    return cv2.resize(rgb, (round(rgb.shape[1] * s), round(rgb.shape[0] * s)),
+                      interpolation=cv2.INTER_AREA)
+
+
+def overlay(rgb: np.ndarray, mask: np.ndarray, truth: np.ndarray | None = None) -> np.ndarray:
+    """The image with the predicted fruit outlined in red (and the truth in yellow)."""
+    out = rgb.copy()
+    tint = out[mask].astype(np.float32) * 0.6 + np.array([255, 0, 0], np.float32) * 0.4
+    out[mask] = tint.astype(np.uint8)
+    for m, color in ((truth, (255, 255, 0)), (mask, (255, 0, 0))):
+        if m is None:
+            continue
+        contours, _ = cv2.findContours(np.asarray(m, np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_SIMPLE)
+        cv2.drawContours(out, contours, -1, color, 1)
+    return out
+
+
+def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Path, *,
+                  masks: str | Path | None = None, max_side: int | None = None,
+                  progress: Progress | None = None) -> dict:
+    """Segment image files (or folders of them) with a saved model."""
+    seg = DenseSegmenter.load(model)
+    files: list[Path] = []
+    for item in images:
+        p = Path(item)
+        if p.is_dir():
+            files += list_images(p)
+        elif p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES:
+            files.append(p)
+        else:
+            raise RecordingFormatError(f"{p}: not an image file or folder")
+    truth = {}
+    if masks is not None:
+        by_folder = {f.parent for f in files}
+        for folder in by_folder:
+            truth.update({d.path: d.mask for d in read_image_masks(folder, masks)})
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows, preds, gts, times = [], [], [], []
+    for i, f in enumerate(files):
+        rgb = _fit_size(read_image(f), max_side)
+        t0 = time.perf_counter()
+        r = seg.predict(rgb)
+        times.append(time.perf_counter() - t0)
+        write_mask_png(out / f"{f.stem}_mask.png", r.mask)
+        cv2.imwrite(str(out / f"{f.stem}_confidence.png"),
+                    np.clip(r.confidence * 255 + 0.5, 0, 255).astype(np.uint8))
+        gt = None
+        if f in truth:
+            gt = truth[f]
+            if gt.shape != r.mask.shape:
+                gt = cv2.resize(gt.astype(np.uint8), (r.mask.shape[1], r.mask.shape[0]),
+                                interpolation=cv2.INTER_NEAREST).astype(bool)
+            preds.append(r.mask)
+            gts.append(gt)
+        cv2.imwrite(str(out / f"{f.stem}_overlay.png"),
+                    cv2.cvtColor(overlay(rgb, r.mask, gt), cv2.COLOR_RGB2BGR))
+        rows.append({"image": str(f), "fruit_fraction": float(r.mask.mean()),
+                     "seconds": times[-1]})
+        if progress:
+            progress(i + 1, len(files), "images")
+    summary: dict = {"model": str(model), "images": rows,
+                     "median_seconds_per_image": float(np.median(times))}
+    if preds:
+        s = score_frames(preds, gts)
+        summary["scores"] = {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
+                             "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
+                             "iou": s.iou, "fruits": s.fruits, "frames": s.frames}
+    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    return summary

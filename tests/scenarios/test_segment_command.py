@@ -1,0 +1,54 @@
+"""testbed segment train / predict on image + mask folders."""
+
+import json
+
+import cv2
+import pytest
+
+from recordings.image_masks import write_mask_png
+from scenarios.cli import main
+
+pytest.importorskip("maxflow")
+
+
+@pytest.fixture()
+def folders(tmp_path):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "algorithms" / "segmentation"))
+    from test_dense import textured
+
+    sys.path.pop(0)
+    for sub in ("train", "train_m", "test", "test_m"):
+        (tmp_path / sub).mkdir()
+    for k in range(5):
+        img, m = textured(k)
+        cv2.imwrite(str(tmp_path / "train" / f"f{k}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        write_mask_png(tmp_path / "train_m" / f"f{k}.png", m)
+    for k in range(2):
+        img, m = textured(50 + k, ((40, 40), (90, 60)))
+        cv2.imwrite(str(tmp_path / "test" / f"t{k}.jpg"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        write_mask_png(tmp_path / "test_m" / f"t{k}_mask.png", m)
+    return tmp_path
+
+
+def test_train_then_predict_with_scores(folders, capsys):
+    model = folders / "model.npz"
+    assert main(["segment", "train", "--images", str(folders / "train"), "--masks",
+                 str(folders / "train_m"), "--out", str(model), "--neighbours", "0"]) == 0
+    assert "segment train: 5 images" in capsys.readouterr().out
+    out = folders / "pred"
+    assert main(["segment", "predict", str(model), str(folders / "test"), "--out", str(out),
+                 "--masks", str(folders / "test_m")]) == 0
+    assert "pixel accuracy" in capsys.readouterr().out
+    for k in range(2):
+        for kind in ("mask", "confidence", "overlay"):
+            assert (out / f"t{k}_{kind}.png").is_file()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scores"]["pixel_accuracy"] > 0.8 and len(s["images"]) == 2
+    bad = folders / "bad.npz"
+    bad.write_bytes(b"not a model")
+    assert main(["segment", "predict", str(bad), str(folders / "test"), "--out",
+                 str(out)]) == 2
+    assert "bad.npz: not a segmentation model" in capsys.readouterr().err
