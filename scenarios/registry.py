@@ -39,6 +39,8 @@ RUNNERS: dict[str, str] = {
     "pursuit_experiment1": "scenarios.pursuit_experiment1",
     "fire_benchmark": "scenarios.fire_benchmark",
     "fire_calibrate": "scenarios.fire_calibrate",
+    "field_segmentation": "scenarios.field_segmentation",
+    "field_mock": "scenarios.field_mock",
 }
 
 

@@ -83,7 +83,7 @@ class CrfParams:
     chosen from ``weight_grid`` on training images (largest mean intersection-over-union).
     """
 
-    weight_grid: tuple[float, ...] = (0.0, 0.01, 0.03, 0.1, 0.3, 1.0)
+    weight_grid: tuple[float, ...] = (0.0, 0.03, 0.1, 0.3, 1.0, 3.0, 10.0)
     min_probability: float = 1e-4
 
 

@@ -23,6 +23,12 @@ SMALL = {
                        "red_threshold=[200]", "intensity_threshold=[120]",
                        "flow_growth_threshold=[0.0]", "smoke_threshold=[40.0]",
                        "smoke_channel_difference=[10]", "omega_threshold=[2.0]"],
+    "field_segmentation": ["camera.width=240", "camera.height=160", "frames_per_row=2",
+                           "neighbours=[0]", "table_neighbours=0", "targets=[plant]",
+                           "segmentation.words=20",
+                           "segmentation.dictionary_descriptors=20000",
+                           "segmentation.superpixels.method=slic"],
+    "field_mock": ["frames=4", "camera.width=160", "camera.height=120"],
 }
 
 SCENARIOS = sorted(library())
@@ -53,7 +59,8 @@ def test_same_seed_same_metrics_different_seed_differs(name, tmp_path):
     cfg = yaml.safe_load((a / "config.yaml").read_text())
     assert cfg["seed"] == 3 and cfg["scenario"] == name and "config" in cfg
     assert not list(tmp_path.glob(".*part"))  # no temporary folders left behind
-    if spec.runner != "pursuit_experiment1":  # its 30 % bar needs the full run (slow tests)
+    # their bars need the full runs (slow tests, or the scenario's own report)
+    if spec.runner not in ("pursuit_experiment1", "field_segmentation"):
         assert out_a.passed is not False, json.loads(ma)
 
 

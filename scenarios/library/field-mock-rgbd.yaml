@@ -1,0 +1,14 @@
+name: field-mock-rgbd
+runner: field_mock
+description: >
+  The mock pineapple field of 6.3.1 (4 m x 2 m bed, fruits A and B about 2 m apart, Table 6.1
+  sizes) filmed by a hand-held PrimeSense Carmine 1.09 model (640x480, 30 fps, 0.35-1.4 m,
+  depth noise growing with depth, quantised, dropouts at edges and on leaves) on a smooth path
+  past both fruits; written as a TUM RGB-D recording with ground-truth trajectory, fruit
+  ellipsoids and label images.
+tags: [segmentation, reconstruction, rgbd]
+seed: 1
+config:
+  frames: 120
+  world: {layout: mock, rows: 2, plants_per_row: 5, weeds_per_m2: 0.3}
+  camera: {width: 640, height: 480, fps: 30.0, hfov_deg: 57.5, depth_noise: {}}
