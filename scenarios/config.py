@@ -20,7 +20,8 @@ import yaml
 
 from algorithms.errors import TestbedError
 
-__all__ = ["ConfigError", "apply_overrides", "build", "describe", "to_dict"]
+__all__ = ["ConfigError", "apply_overrides", "build", "describe", "load_yaml_spec",
+           "resolve_named", "to_dict"]
 
 T = TypeVar("T")
 
@@ -208,3 +209,41 @@ def describe(cls: type, prefix: str = "") -> list[tuple[str, str, Any]]:
             default = "<required>"
         rows.append((key, _type_name(tp), to_dict(default)))
     return rows
+
+
+def load_yaml_spec(cls: type[T], path: Any, what: str) -> T:
+    """Read a YAML file whose top level builds ``cls`` (a scenario or sweep file).
+
+    ``source`` defaults to the path. Errors name the file: ``no such <what> file``, not valid
+    YAML, not a mapping, or the key path of a wrong value.
+    """
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such {what} file") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    data = dict(data)
+    data.setdefault("source", str(path))
+    try:
+        return build(cls, data)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def resolve_named(name_or_file: str, library: Any, load: Any, what: str) -> Any:
+    """A library entry by name (``library()`` -> dict), or a file by path (``load(path)``)."""
+    import os
+
+    if name_or_file.endswith((".yaml", ".yml")) or os.sep in name_or_file:
+        return load(name_or_file)
+    lib = library()
+    if name_or_file not in lib:
+        raise ConfigError(f"no {what} named {name_or_file!r}; available: {sorted(lib)} (or "
+                          "give a path to a .yaml file)")
+    return lib[name_or_file]

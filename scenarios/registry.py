@@ -21,9 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from scenarios.config import ConfigError, build
+from scenarios.config import ConfigError, load_yaml_spec, resolve_named
 
 __all__ = ["LIBRARY_DIR", "RUNNERS", "Runner", "ScenarioSpec", "get_runner", "library",
            "load_spec", "resolve"]
@@ -74,21 +72,8 @@ class Runner:
 
 def load_spec(path: str | os.PathLike[str]) -> ScenarioSpec:
     """Read and validate a scenario file's top level."""
+    spec = load_yaml_spec(ScenarioSpec, path, "scenario")
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such scenario file") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level")
-    data = dict(data)
-    data.setdefault("source", str(path))
-    try:
-        spec = build(ScenarioSpec, data)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
     if spec.runner not in RUNNERS:
         raise ConfigError(f"{path}: runner: unknown runner {spec.runner!r}; available: "
                           f"{sorted(RUNNERS)}")
@@ -109,13 +94,7 @@ def library() -> dict[str, ScenarioSpec]:
 
 def resolve(name_or_file: str) -> ScenarioSpec:
     """A library scenario by name, or a scenario file by path."""
-    if name_or_file.endswith((".yaml", ".yml")) or os.sep in name_or_file:
-        return load_spec(name_or_file)
-    lib = library()
-    if name_or_file not in lib:
-        raise ConfigError(f"no scenario named {name_or_file!r}; available: {sorted(lib)} "
-                          "(or give a path to a .yaml file)")
-    return lib[name_or_file]
+    return resolve_named(name_or_file, library, load_spec, "scenario")
 
 
 def get_runner(name: str) -> Runner:

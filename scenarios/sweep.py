@@ -48,7 +48,7 @@ from typing import Any
 import yaml
 
 from recordings.atomic import atomic_dir, write_bytes_atomic, write_text_atomic
-from scenarios.config import ConfigError, build, to_dict
+from scenarios.config import ConfigError, load_yaml_spec, resolve_named, to_dict
 from scenarios.registry import ScenarioSpec, resolve
 from scenarios.runner import resolve_config
 from scenarios.sweep_worker import RunResult, RunTask, execute, thread_env, worker_init
@@ -179,21 +179,7 @@ class SweepSpec:
 
 def load_sweep(path: str | os.PathLike[str]) -> SweepSpec:
     """Read and validate a sweep file."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such sweep file") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level")
-    data = dict(data)
-    data.setdefault("source", str(path))
-    try:
-        return build(SweepSpec, data)
-    except ConfigError as exc:
-        raise ConfigError(f"{path}: {exc}") from None
+    return load_yaml_spec(SweepSpec, path, "sweep")
 
 
 def sweep_library() -> dict[str, SweepSpec]:
@@ -203,13 +189,7 @@ def sweep_library() -> dict[str, SweepSpec]:
 
 def resolve_sweep(name_or_file: str) -> SweepSpec:
     """A shipped sweep by name, or a sweep file by path."""
-    if name_or_file.endswith((".yaml", ".yml")) or os.sep in name_or_file:
-        return load_sweep(name_or_file)
-    lib = sweep_library()
-    if name_or_file not in lib:
-        raise ConfigError(f"no sweep named {name_or_file!r}; available: {sorted(lib)} (or give "
-                          "a path to a .yaml file)")
-    return lib[name_or_file]
+    return resolve_named(name_or_file, sweep_library, load_sweep, "sweep")
 
 
 # --------------------------------------------------------------------------------------------
