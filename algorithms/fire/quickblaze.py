@@ -147,17 +147,43 @@ def smoke_candidates(rgb: NDArray[np.uint8], prev_rgb: NDArray[np.uint8] | None,
     return cand
 
 
-class FlameStream:
-    """The flame pipeline on balanced frames at the analysis size."""
+class _Stream:
+    """What both streams share.
+
+    The two previous intensity frames of Eq. 2.1, a background, the region tracker and the set
+    of confirmed regions.
+    """
 
     def __init__(self, params: QuickBlazeParams) -> None:
         self.p = params
         self.tracker = RegionTracker()
         self._hist: list[NDArray[np.float32]] = []
-        self._gray_prev: NDArray[np.uint8] | None = None
         self.background: NDArray[np.float32] | None = None
-        self.threshold: NDArray[np.float32] | None = None
         self.confirmed: set[int] = set()
+
+    def _motion(self, i: NDArray[np.float32], threshold: NDArray | float) -> NDArray[np.bool_]:
+        """Eq. 2.1 against the last two frames (nothing moves before there are two)."""
+        if len(self._hist) < 2:
+            moving = np.zeros(i.shape, bool)
+        else:
+            moving = motion_map(i, self._hist[-1], self._hist[-2], self.background, threshold)
+        self._hist = (self._hist + [i])[-2:]
+        return moving
+
+    def _result(self, cand: NDArray[np.bool_], regions: list
+                ) -> tuple[NDArray[np.bool_], list[int], list]:
+        """Forget confirmations of regions that ended; the stream's output."""
+        self.confirmed &= {r.id for r in regions}
+        return cand, [r.id for r in regions if r.id in self.confirmed], regions
+
+
+class FlameStream(_Stream):
+    """The flame pipeline on balanced frames at the analysis size."""
+
+    def __init__(self, params: QuickBlazeParams) -> None:
+        super().__init__(params)
+        self._gray_prev: NDArray[np.uint8] | None = None
+        self.threshold: NDArray[np.float32] | None = None
 
     def step(self, rgb: NDArray[np.uint8], frame: int, intensity: NDArray | None = None
              ) -> tuple[NDArray[np.bool_], list[int], list]:
@@ -171,14 +197,9 @@ class FlameStream:
         if self.background is None:
             self.background = i.copy()
             self.threshold = np.full(i.shape, p.motion.flame_initial_threshold, np.float32)
-        if len(self._hist) < 2:
-            moving = np.zeros(i.shape, bool)
-        else:
-            moving = motion_map(i, self._hist[-1], self._hist[-2], self.background,
-                                self.threshold)
+        moving = self._motion(i, self.threshold)
         self.background, self.threshold = update_flame_background(
             self.background, self.threshold, i, moving, p.motion.alpha)
-        self._hist = (self._hist + [i])[-2:]
         cand = flame_morphology(flame_candidates(rgb, moving, p.flame_color),
                                 p.flame_morphology)
         regions = self.tracker.update(cand, frame)
@@ -213,22 +234,16 @@ class FlameStream:
                     self.confirmed.add(r.id)
                 elif p.growth.repeat_windows:  # a new window from the region's box now
                     r.history = {"start": r.age, "ref_box": r.box}
-        live = {r.id for r in regions}
-        self.confirmed &= live
         self._gray_prev = gray
-        return cand, [r.id for r in regions if r.id in self.confirmed], regions
+        return self._result(cand, regions)
 
 
-class SmokeStream:
+class SmokeStream(_Stream):
     """The smoke pipeline on balanced frames at the analysis size."""
 
     def __init__(self, params: QuickBlazeParams) -> None:
-        self.p = params
-        self.tracker = RegionTracker()
-        self._hist: list[NDArray[np.float32]] = []
+        super().__init__(params)
         self._rgb_prev: NDArray[np.uint8] | None = None
-        self.background: NDArray[np.float32] | None = None
-        self.confirmed: set[int] = set()
 
     def step(self, rgb: NDArray[np.uint8], frame: int, intensity: NDArray | None = None
              ) -> tuple[NDArray[np.bool_], list[int], list]:
@@ -240,12 +255,7 @@ class SmokeStream:
         i = _intensity(rgb) if intensity is None else intensity
         if self.background is None:
             self.background = i.copy()  # static background: the first frame
-        if len(self._hist) < 2:
-            moving = np.zeros(i.shape, bool)
-        else:
-            moving = motion_map(i, self._hist[-1], self._hist[-2], self.background,
-                                p.motion.smoke_threshold)
-        self._hist = (self._hist + [i])[-2:]
+        moving = self._motion(i, p.motion.smoke_threshold)
         cand = smoke_candidates(rgb, self._rgb_prev, moving, p.smoke_color,
                                 p.turbulence.max_color_change)
         self._rgb_prev = rgb
@@ -264,8 +274,7 @@ class SmokeStream:
             if len(d) >= t.window_frames:
                 if sum(d[-t.window_frames:]) > t.omega_threshold and area > t.min_area_px:
                     self.confirmed.add(r.id)
-        self.confirmed &= {r.id for r in regions}
-        return cand, [r.id for r in regions if r.id in self.confirmed], regions
+        return self._result(cand, regions)
 
 
 class QuickBlaze:
