@@ -138,12 +138,9 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
     p = config.segmentation
     t1 = time.perf_counter()
     feats_train = [image_features(f.rgb, p) for f in train]
-    feats_test = []
-    for f in test:
-        ts = time.perf_counter()
-        feats_test.append(image_features(f.rgb, p))
-        ctx.timings.setdefault("features_s_per_test_frame", 0.0)
-        ctx.timings["features_s_per_test_frame"] += (time.perf_counter() - ts) / len(test)
+    t2 = time.perf_counter()
+    feats_test = [image_features(f.rgb, p) for f in test]
+    ctx.timings["features_s_per_test_frame"] = (time.perf_counter() - t2) / len(test)
     ctx.timings["features_s"] = time.perf_counter() - t1
     metrics: dict = {"frames": {"train": len(train), "test": len(test)},
                      "rows": {"train": config.train_rows, "test": config.test_rows},

@@ -144,13 +144,21 @@ class ImageFeatures:
     graph: SuperpixelGraph
     descriptors: NDArray[np.float32]
     owner: NDArray[np.int64]
+    _counts: dict = field(default_factory=dict, init=False, repr=False)
 
     def word_counts(self, centroids: NDArray[np.float32]) -> NDArray[np.float64]:
-        """(K, V) counts of each word among the descriptors of each superpixel."""
-        words = assign_words(self.descriptors, centroids)
-        v = len(centroids)
-        counts = np.bincount(self.owner * v + words, minlength=self.graph.n * v)
-        return counts.reshape(self.graph.n, v).astype(np.float64)
+        """(K, V) counts of each word among the descriptors of each superpixel.
+
+        Remembered per dictionary, so models that share one (one per N, per target) assign
+        the words of an image once.
+        """
+        key = (centroids.shape, centroids.tobytes())
+        if key not in self._counts:
+            words = assign_words(self.descriptors, centroids)
+            v = len(centroids)
+            counts = np.bincount(self.owner * v + words, minlength=self.graph.n * v)
+            self._counts[key] = counts.reshape(self.graph.n, v).astype(np.float64)
+        return self._counts[key]
 
 
 def image_features(rgb: NDArray[np.uint8], params: SegmentationParams) -> ImageFeatures:
@@ -231,32 +239,24 @@ class _Svm:
 
 
 def _fit_svm(x: NDArray, y: NDArray[np.bool_], p: SvmParams, seed: int) -> _Svm:
-    from sklearn.model_selection import GridSearchCV, StratifiedKFold
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.model_selection import GridSearchCV, StratifiedKFold, cross_val_predict
     from sklearn.svm import SVC
 
     d = _distances(x, x, p.kernel)
     scale = 1.0 / max(float(d[np.triu_indices(len(x), 1)].mean()), 1e-12)
-    grid = {"C": list(p.c_grid), "gamma": [g * scale for g in p.gamma_grid]}
     folds = min(p.folds, int(y.sum()), int((~y).sum()))
     if folds < 2:
         raise ValidationError("training: need at least two fruit and two non-fruit superpixels")
-    kernel_d = d
-
-    def pre(gamma: float) -> NDArray:
-        return np.exp(-gamma * kernel_d)
-
     best = None
     cv = StratifiedKFold(folds, shuffle=True, random_state=seed)
-    for gamma in grid["gamma"]:
-        search = GridSearchCV(SVC(kernel="precomputed"), {"C": grid["C"]}, cv=cv)
-        search.fit(pre(gamma), y)
+    for gamma in (g * scale for g in p.gamma_grid):
+        search = GridSearchCV(SVC(kernel="precomputed"), {"C": list(p.c_grid)}, cv=cv)
+        search.fit(np.exp(-gamma * d), y)
         if best is None or search.best_score_ > best[0]:
             best = (search.best_score_, gamma, search.best_params_["C"])
     _, gamma, c = best
-    from sklearn.linear_model import LogisticRegression
-    from sklearn.model_selection import cross_val_predict
-
-    k = pre(gamma)
+    k = np.exp(-gamma * d)
     svc = SVC(kernel="precomputed", C=c).fit(k, y)
     # Platt scaling on cross-validated decision values: P(fruit) = 1 / (1 + exp(A f + B))
     f = cross_val_predict(SVC(kernel="precomputed", C=c), k, y, cv=cv,
@@ -321,11 +321,15 @@ class SegmentationResult:
     svm_mask: NDArray[np.bool_]
 
 
-def _check_pair(i: int, rgb: NDArray, mask: NDArray) -> None:
+def _check_image(name: str, rgb: NDArray) -> None:
     if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
             rgb.shape[2] != 3:
-        raise ValidationError(f"images[{i}]: expected an (H, W, 3) uint8 image, got "
+        raise ValidationError(f"{name}: expected an (H, W, 3) uint8 image, got "
                               f"{getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', '')}")
+
+
+def _check_pair(i: int, rgb: NDArray, mask: NDArray) -> None:
+    _check_image(f"images[{i}]", rgb)
     if not isinstance(mask, np.ndarray) or mask.shape != rgb.shape[:2]:
         raise ValidationError(f"masks[{i}]: expected an (H, W) mask of the image's size "
                               f"{rgb.shape[:2]}, got {getattr(mask, 'shape', None)}")
@@ -409,7 +413,7 @@ class DenseSegmenter:
         """Segment one image (``features`` reuses :func:`image_features` output)."""
         if self.svm is None or self.centroids is None:
             raise ValidationError("model: not trained (call fit or load a model file)")
-        _check_pair(0, rgb, np.zeros(rgb.shape[:2], bool))
+        _check_image("rgb", rgb)
         p = self.params
         f = features or image_features(rgb, p)
         h = neighbour_histograms(f.word_counts(self.centroids), f.graph, p.neighbours)
@@ -430,7 +434,7 @@ class DenseSegmenter:
 
         path = Path(path)
         header = {"format": MODEL_FORMAT, "version": MODEL_VERSION,
-                  "params": _params_to_dict(self.params), "svm": {
+                  "params": asdict(self.params), "svm": {
                       "kernel": self.svm.kernel, "gamma": self.svm.gamma, "c": self.svm.c,
                       "intercept": self.svm.intercept, "prob_a": self.svm.prob_a,
                       "prob_b": self.svm.prob_b}, "crf_weight": self.crf_weight,
@@ -500,10 +504,6 @@ def train_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
                          random_state=int(rng.integers(2**31 - 1)))
     km.fit(sample)
     return km.cluster_centers_.astype(np.float32)
-
-
-def _params_to_dict(p: SegmentationParams) -> dict:
-    return asdict(p)
 
 
 def _params_from_dict(d: dict) -> SegmentationParams:

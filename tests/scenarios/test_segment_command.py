@@ -7,19 +7,13 @@ import pytest
 
 from recordings.image_masks import write_mask_png
 from scenarios.cli import main
+from tests.algorithms.segmentation.test_dense import textured
 
 pytest.importorskip("maxflow")
 
 
 @pytest.fixture()
 def folders(tmp_path):
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).parents[1] / "algorithms" / "segmentation"))
-    from test_dense import textured
-
-    sys.path.pop(0)
     for sub in ("train", "train_m", "test", "test_m"):
         (tmp_path / sub).mkdir()
     for k in range(5):
