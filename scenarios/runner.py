@@ -25,8 +25,8 @@ from recordings.atomic import atomic_dir, atomic_path, write_text_atomic
 from scenarios.config import ConfigError, apply_overrides, build, to_dict
 from scenarios.registry import ScenarioSpec, get_runner
 
-__all__ = ["Progress", "RunContext", "RunOutcome", "default_out_dir", "resolve_config",
-           "run_scenario", "save_figure"]
+__all__ = ["Progress", "RunContext", "RunOutcome", "default_out_dir", "flatten_metrics",
+           "resolve_config", "run_scenario", "save_figure"]
 
 log = logging.getLogger(__name__)
 
@@ -180,15 +180,16 @@ def run_scenario(spec: ScenarioSpec, *, seed: int | None = None,
     return out, outcome
 
 
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> list[tuple[str, Any]]:
-    rows: list[tuple[str, Any]] = []
+def flatten_metrics(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested metrics as ``{"a.b": value}``, in order."""
+    out: dict[str, Any] = {}
     for k, v in d.items():
         key = f"{prefix}{k}"
         if isinstance(v, Mapping):
-            rows.extend(_flatten(v, key + "."))
+            out.update(flatten_metrics(v, key + "."))
         else:
-            rows.append((key, v))
-    return rows
+            out[key] = v
+    return out
 
 
 def _fmt(v: Any) -> str:
@@ -207,7 +208,7 @@ def _report(spec: ScenarioSpec, seed: int, overrides: Sequence[str], metrics: Ma
     if outcome.report:
         lines += [outcome.report.strip(), ""]
     lines += ["## Metrics", "", "| metric | value |", "|---|---|"]
-    lines += [f"| `{k}` | {_fmt(v)} |" for k, v in _flatten(metrics)]
+    lines += [f"| `{k}` | {_fmt(v)} |" for k, v in flatten_metrics(metrics).items()]
     lines += ["", "## Plots", ""]
     lines += [f"![{p}]({p})" for p in outcome.plots] or ["(none)"]
     lines += ["", "## Timing (this machine; not part of metrics.json; key suffix = unit)", ""]

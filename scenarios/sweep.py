@@ -50,7 +50,7 @@ import yaml
 from recordings.atomic import atomic_dir, write_bytes_atomic, write_text_atomic
 from scenarios.config import ConfigError, load_yaml_spec, resolve_named, to_dict
 from scenarios.registry import ScenarioSpec, resolve
-from scenarios.runner import resolve_config
+from scenarios.runner import flatten_metrics, resolve_config
 from scenarios.sweep_worker import RunResult, RunTask, execute, thread_env, worker_init
 
 __all__ = ["SWEEPS_DIR", "PlotSpec", "SeedRange", "SweepProgress", "SweepSpec", "SweepSummary",
@@ -270,16 +270,9 @@ def is_complete(root: Path, task: RunTask) -> bool:
 # --------------------------------------------------------------------------------------------
 
 
-def flatten_metrics(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested metrics as ``{"a.b": value}``."""
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(flatten_metrics(v, key + "."))
-        else:
-            out[key] = v
-    return out
+def _read_metrics(root: Path, task: RunTask) -> dict[str, Any]:
+    return flatten_metrics(json.loads((root / task.folder / "metrics.json").read_text(
+        encoding="utf-8")))
 
 
 def _cell(v: Any) -> str:
@@ -467,8 +460,7 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike[str] | None = None, *
     for t in tasks:
         if is_complete(root, t):
             rows[t.index].status = "ok"
-            rows[t.index].metrics = flatten_metrics(
-                json.loads((root / t.folder / "metrics.json").read_text(encoding="utf-8")))
+            rows[t.index].metrics = _read_metrics(root, t)
         else:
             todo.append(t)
     keys = sweep.swept_keys()
@@ -491,8 +483,7 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike[str] | None = None, *
                         write_bytes_atomic(tmp / rel, data)
             if res.ok:
                 row.status, row.error = "ok", ""
-                row.metrics = flatten_metrics(json.loads(
-                    (root / task.folder / "metrics.json").read_text(encoding="utf-8")))
+                row.metrics = _read_metrics(root, task)
                 err.unlink(missing_ok=True)
                 done += 1
             else:
