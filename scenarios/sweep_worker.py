@@ -20,7 +20,7 @@ __all__ = ["RunResult", "RunTask", "execute", "thread_env", "worker_init"]
 
 #: environment variables that cap a library's threads
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS",
-               "NUMEXPR_NUM_THREADS")
+               "NUMEXPR_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
 @dataclass(frozen=True)

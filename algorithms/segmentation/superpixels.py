@@ -1,8 +1,9 @@
 """Superpixels and their adjacency graph (dissertation 4.2.3).
 
 Quick-shift in CIELAB (Vedaldi and Soatto's mode seeking on (x, y, L, a, b); scikit-image's port
-of VLFeat's ``vl_quickseg``) with the chapter's ratio 0.5, kernel size 2 and maximum distance
-6, and SLIC as a faster option. :func:`superpixel_graph` gives the adjacency of the superpixels
+of VLFeat's ``vl_quickseg``, reimplemented in Numba in :mod:`algorithms.segmentation.quickshift`
+with identical labels) with the chapter's ratio 0.5, kernel size 2 and maximum distance 6, and
+SLIC as an option. :func:`superpixel_graph` gives the adjacency of the superpixels
 (4-connected pixel neighbours with different labels), the length of each shared boundary in
 pixels and each superpixel's mean CIELAB colour, which the neighbour histograms and the CRF use.
 """
@@ -29,7 +30,7 @@ class SuperpixelParams:
     Attributes
     ----------
     method : {'quickshift', 'slic'}
-        Quick-shift is the chapter's (4.2.3); SLIC is about three times faster here.
+        Quick-shift is the chapter's (4.2.3); SLIC gives superpixels of a set size.
     ratio : float
         Quick-shift's colour-versus-position weight (4.2.3: 0.5).
     kernel_size : float
@@ -69,17 +70,24 @@ def _check_rgb(rgb: NDArray) -> None:
 
 def superpixels(rgb: NDArray[np.uint8], params: SuperpixelParams = SuperpixelParams()
                 ) -> NDArray[np.int32]:
-    """Label image (H, W) int32 with superpixel ids ``0..K-1`` (every id used)."""
-    _check_rgb(rgb)
-    from skimage.segmentation import quickshift, slic
+    """Label image (H, W) int32 with superpixel ids ``0..K-1`` (every id used).
 
+    Quick-shift is :func:`algorithms.segmentation.quickshift.quickshift` (seed 0), whose labels
+    equal ``skimage.segmentation.quickshift(rgb, ratio, kernel_size, max_dist,
+    convert2lab=True, rng=0)``'s; SLIC is scikit-image's.
+    """
+    _check_rgb(rgb)
     if params.method == "quickshift":
-        lab = quickshift(rgb, ratio=params.ratio, kernel_size=params.kernel_size,
-                         max_dist=params.max_dist, convert2lab=True, rng=0)
-    else:
-        n = max(1, rgb.shape[0] * rgb.shape[1] // params.slic_region_px)
-        lab = slic(rgb, n_segments=n, compactness=params.slic_compactness, start_label=0,
-                   convert2lab=True)
+        from algorithms.segmentation.quickshift import quickshift
+
+        # already 0..K-1, every id used
+        return quickshift(rgb, ratio=params.ratio, kernel_size=params.kernel_size,
+                          max_dist=params.max_dist, seed=0)
+    from skimage.segmentation import slic
+
+    n = max(1, rgb.shape[0] * rgb.shape[1] // params.slic_region_px)
+    lab = slic(rgb, n_segments=n, compactness=params.slic_compactness, start_label=0,
+               convert2lab=True)
     _, dense = np.unique(lab.ravel(), return_inverse=True)
     return dense.reshape(lab.shape).astype(np.int32)
 
