@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 
 from recordings.errors import RecordingFormatError
 
-__all__ = ["IMAGE_SUFFIXES", "LabeledImage", "list_images", "read_image", "read_image_masks",
+__all__ = ["IMAGE_SUFFIXES", "LabeledImage", "MaskSource", "list_images", "read_image",
+           "read_image_masks",
            "image_files", "read_mask_for", "write_mask_png"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -147,27 +148,49 @@ def _draw_via(shapes: list[dict], shape: tuple[int, int], where: str) -> NDArray
     return m.astype(bool)
 
 
+class MaskSource:
+    """The masks of images, from a mask folder or a VIA JSON file, looked up one image at a time.
+
+    Parameters
+    ----------
+    masks : path
+        A folder of mask images (named after the images, see :func:`read_image_masks`) or a
+        VIA annotation file.
+    color : sequence of int, optional
+        The label colour of colour-coded masks.
+    """
+
+    def __init__(self, masks: str | os.PathLike[str], *,
+                 color: Sequence[int] | None = None) -> None:
+        self.path = Path(masks)
+        self.via = _via_masks(self.path) if self.path.is_file() else None
+        if self.via is None and not self.path.is_dir():
+            raise RecordingFormatError(f"{self.path}: no such mask folder or VIA annotation "
+                                       "file")
+        self.color = color
+
+    def mask(self, image: str | os.PathLike[str], shape: tuple[int, int]) -> NDArray[np.bool_]:
+        """The (H, W) bool mask of the image file ``image`` of size ``shape``."""
+        f = Path(image)
+        if self.via is not None:
+            if f.name not in self.via:
+                raise RecordingFormatError(f"{self.path}: no annotation for image {f.name}")
+            return _draw_via(self.via[f.name], shape, f"{self.path} ({f.name})")
+        mp = _mask_file(self.path, f.stem)
+        if mp is None:
+            raise RecordingFormatError(f"{f}: no mask in {self.path} (looked for {f.stem}"
+                                       "[_mask|_L|-mask|_gt].png/jpg/...)")
+        return _read_mask(mp, shape, self.color)
+
+
 def read_image_masks(images: str | os.PathLike[str], masks: str | os.PathLike[str], *,
                      color: Sequence[int] | None = None) -> Iterator[LabeledImage]:
     """Yield each image of ``images`` with its mask from ``masks`` (folder or VIA JSON)."""
     files = list_images(images)
-    masks = Path(masks)
-    via = _via_masks(masks) if masks.is_file() else None
-    if via is None and not masks.is_dir():
-        raise RecordingFormatError(f"{masks}: no such mask folder or VIA annotation file")
+    source = MaskSource(masks, color=color)
     for f in files:
         rgb = read_image(f)
-        if via is not None:
-            if f.name not in via:
-                raise RecordingFormatError(f"{masks}: no annotation for image {f.name}")
-            mask = _draw_via(via[f.name], rgb.shape[:2], f"{masks} ({f.name})")
-        else:
-            mp = _mask_file(masks, f.stem)
-            if mp is None:
-                raise RecordingFormatError(f"{f}: no mask in {masks} (looked for {f.stem}"
-                                           "[_mask|_L|-mask|_gt].png/jpg/...)")
-            mask = _read_mask(mp, rgb.shape[:2], color)
-        yield LabeledImage(f.stem, rgb, mask, f)
+        yield LabeledImage(f.stem, rgb, source.mask(f, rgb.shape[:2]), f)
 
 
 def read_mask_for(masks: str | os.PathLike[str], stem: str, shape: tuple[int, int], *,

@@ -22,6 +22,7 @@ from algorithms.segmentation.dense import DenseSegmenter, SegmentationParams
 from algorithms.segmentation.metrics import score_frames
 from recordings.atomic import write_text_atomic
 from recordings.image_masks import (
+    MaskSource,
     image_files,
     read_image,
     read_image_masks,
@@ -81,25 +82,21 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
     """Segment image files (or folders of them) with a saved model."""
     seg = DenseSegmenter.load(model)
     files = image_files(images)
-    truth = {}
-    if masks is not None:
-        by_folder = {f.parent for f in files}
-        for folder in by_folder:
-            truth.update({d.path: d.mask for d in read_image_masks(folder, masks)})
+    truth = MaskSource(masks) if masks is not None else None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rows, preds, gts, times = [], [], [], []
     for i, f in enumerate(files):
-        rgb = _fit_size(read_image(f), max_side)
+        rgb = read_image(f)
+        gt = truth.mask(f, rgb.shape[:2]) if truth is not None else None
+        rgb = _fit_size(rgb, max_side)
         t0 = time.perf_counter()
         r = seg.predict(rgb)
         times.append(time.perf_counter() - t0)
         write_mask_png(out / f"{f.stem}_mask.png", r.mask)
         cv2.imwrite(str(out / f"{f.stem}_confidence.png"),
                     np.clip(r.confidence * 255 + 0.5, 0, 255).astype(np.uint8))
-        gt = None
-        if f in truth:
-            gt = truth[f]
+        if gt is not None:
             if gt.shape != r.mask.shape:
                 gt = cv2.resize(gt.astype(np.uint8), (r.mask.shape[1], r.mask.shape[0]),
                                 interpolation=cv2.INTER_NEAREST).astype(bool)

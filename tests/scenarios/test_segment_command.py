@@ -46,3 +46,20 @@ def test_train_then_predict_with_scores(folders, capsys):
     assert main(["segment", "predict", str(bad), str(folders / "test"), "--out",
                  str(out)]) == 2
     assert "bad.npz: not a segmentation model" in capsys.readouterr().err
+
+
+def test_predict_scores_only_the_named_images_and_names_a_missing_mask(folders, capsys):
+    model = folders / "model.npz"
+    assert main(["segment", "train", "--images", str(folders / "train"), "--masks",
+                 str(folders / "train_m"), "--out", str(model), "--neighbours", "0"]) == 0
+    (folders / "test_m" / "t1_mask.png").unlink()     # t1 has no mask now
+    out = folders / "pred1"
+    assert main(["segment", "predict", str(model), str(folders / "test" / "t0.jpg"),
+                 "--out", str(out), "--masks", str(folders / "test_m")]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scores"]["frames"] == 1 and len(s["images"]) == 1
+    capsys.readouterr()
+    assert main(["segment", "predict", str(model), str(folders / "test"), "--out",
+                 str(folders / "pred2"), "--masks", str(folders / "test_m")]) == 2
+    err = capsys.readouterr().err
+    assert "t1.jpg" in err and "no mask in" in err
