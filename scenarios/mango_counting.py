@@ -57,6 +57,14 @@ class MangoCountingConfig:
         Method A's parameters inside method D (tuned separately on C-masked calibration images;
         None: ``method_a``).
     calibrate : bool
+    count_bias_weight, count_tolerance : float
+        The calibration's objective (:func:`calibration_score`): the count F1 on the
+        calibration set, less ``count_bias_weight`` times the log-ratio of machine to manual
+        count beyond ``count_tolerance`` (10 %: the chapter's B and C counted 89-101 % of the
+        fruit). ``count_bias_weight = 0``: the F1 alone.
+    calibration_passes : int
+        Most passes of the coordinate ascent of :func:`calibrate` (it stops earlier when a
+        pass changes nothing).
     segmentation : SegmentationParams
         Method C's segmenter (5.2.4: N = 1, CRF on).
     neighbour_candidates : list of int
@@ -84,6 +92,9 @@ class MangoCountingConfig:
     method_c: MethodCParams = field(default_factory=MethodCParams)
     method_a_d: MethodAParams | None = None
     calibrate: bool = True
+    calibration_passes: int = 3
+    count_bias_weight: float = 1.0
+    count_tolerance: float = 0.10
     segmentation: SegmentationParams = field(default_factory=_segmentation)
     neighbour_candidates: list[int] = field(default_factory=lambda: [1, 0])
     match_distance_px: float = 200.0
@@ -95,6 +106,11 @@ class MangoCountingConfig:
         bad = [m for m in self.methods if m not in METHODS]
         if bad or not self.methods:
             raise ValueError(f"methods: expected some of {list(METHODS)}, got {self.methods}")
+        if not self.count_bias_weight >= 0 or not self.count_tolerance >= 0:
+            raise ValueError(f"count_bias_weight, count_tolerance: expected >= 0, got "
+                             f"{self.count_bias_weight}, {self.count_tolerance}")
+        if self.calibration_passes < 1:
+            raise ValueError(f"calibration_passes: expected >= 1, got {self.calibration_passes}")
 
 
 CONFIG = MangoCountingConfig
@@ -168,15 +184,18 @@ def train_models(calibration: list, config: MangoCountingConfig, seed: int,
     return models
 
 
-#: Parameters tuned on the calibration set by coordinate ascent on F1 (5.2.3: the methods'
-#: thresholds were set on the calibration set), each over factors of its default value.
+#: Parameters tuned on the calibration set by coordinate ascent (:func:`calibrate`; 5.2.3: the
+#: methods' thresholds were set on the calibration set), each over factors of its default value.
 CALIBRATION_GRID: dict[str, dict[str, tuple[float, ...]]] = {
     "A": {"dark_y_min": (0.2, 0.4, 0.7, 1.0), "min_area_px": (0.25, 0.5, 1.0, 2.0),
           "variance_max": (0.5, 1.0, 2.0, 4.0), "hessian_max": (0.5, 1.0, 2.0, 4.0),
           "mean_max": (0.7, 1.0, 1.3), "trunk_cb_min": (0.95, 1.05, 1.1, 1.2),
           "foliage_cr_min": (0.9, 1.1)},
-    "B": {"d_min_px": (0.5, 1.0, 1.5), "distance_max": (0.7, 1.0, 1.5, 2.0),
-          "min_fill": (0.7, 1.0, 1.2), "l_int_px": (0.5, 1.0, 1.5)},
+    # B: the model-distance cut and the contour split depth are the testbed's (not Table
+    # 5.3's); their ranges reach far enough that the best value is inside them
+    "B": {"d_min_px": (0.5, 1.0, 1.5), "distance_max": (0.7, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 6.0),
+          "min_fill": (0.7, 0.83, 1.0, 1.2), "l_int_px": (0.5, 1.0, 1.5),
+          "concavity_depth_px": (0.25, 0.5, 1.0, 1.5)},
     # C: the Cb threshold starts from its pixel-level fit; the count decides the rest
     "C": {"cb_max": (0.96, 0.98, 1.0, 1.02, 1.04, 1.06, 1.1, 2.2), "blue_fraction": (0.5, 1.0),
           "min_blob_px": (0.5, 1.0, 2.0)},
@@ -190,11 +209,41 @@ def _f1(rows: list[dict]) -> float:
     return f1 if f1 == f1 else 0.0
 
 
+def calibration_score(rows: list[dict], count_bias_weight: float,
+                      count_tolerance: float = 0.0) -> float:
+    """What :func:`calibrate` maximises: the count F1, less a penalty for a biased count.
+
+    The penalty is ``w * max(0, |ln r| - ln(1 + tol))`` with ``r`` the % fruit predicted
+    (machine over manual count): none while the count is within ``tol`` of the manual count,
+    then growing with the log of the ratio, so that counting half and twice the fruit are
+    equally bad. Table 5.4 judges a counting method by its detections (F1) and by its count
+    (% fruit predicted); the F1 alone prefers cautious settings that under-count (on the
+    calibration set it chose method B's settings with 78-86 % of the fruit predicted), and a
+    penalty without tolerance trades much F1 for the last per cent of count. ``w = 0`` is the
+    F1 alone.
+    """
+    from algorithms.counting.evaluation import set_statistics
+
+    st = set_statistics(rows)
+    f1 = st["f1"] if st["f1"] == st["f1"] else 0.0
+    ratio = st["fruit_predicted"]
+    if count_bias_weight == 0:
+        return f1
+    if not ratio > 0 or ratio != ratio:
+        return f1 - count_bias_weight * 10.0  # nothing detected (or no fruit): worst bias
+    excess = max(0.0, abs(float(np.log(ratio))) - float(np.log1p(count_tolerance)))
+    return f1 - count_bias_weight * excess
+
+
 def calibrate(method: str, images: list, models: dict, config: MangoCountingConfig,
               progress=None) -> MangoCountingConfig:  # noqa: ANN001
-    """Tune ``CALIBRATION_GRID[method]`` on the calibration images (one coordinate pass).
+    """Tune ``CALIBRATION_GRID[method]`` on the calibration images by coordinate ascent.
 
-    Method D reuses method A's grid on the images masked by method C (computed once).
+    Each pass tries every value of every parameter in turn, keeping a change when it raises
+    :func:`calibration_score` (count F1 and count bias); passes repeat until one changes
+    nothing or ``config.calibration_passes`` are done (a candidate already scored is not
+    scored again). Method D reuses method A's grid on the images masked by method C (computed
+    once).
     """
     from dataclasses import replace
 
@@ -241,29 +290,35 @@ def calibrate(method: str, images: list, models: dict, config: MangoCountingConf
                 b.params = params
                 res = b.count(im.rgb, im.scale)
             rows.append(_evaluate(im, res, config)[0])
-        return _f1(rows)
+        return calibration_score(rows, config.count_bias_weight, config.count_tolerance)
 
     best, best_f1 = base, score(base)
-    steps = sum(len(v) for v in grid.values())
+    scored = {base: best_f1}
+    steps = sum(len(v) for v in grid.values()) * config.calibration_passes
     done = 0
-    for name, factors in grid.items():
-        default = getattr(base, name)
-        for f in factors:
-            done += 1
-            if progress:
-                progress(done, steps, f"calibrating method {method}")
-            value = type(default)(default * f)
-            if name == "cb_max":
-                value = min(value, 255.0)
-            cand = replace(best, **{name: value})
-            if cand == best:
-                continue
-            try:
-                sc = score(cand)
-            except Exception:  # noqa: BLE001 - a candidate the method rejects is skipped
-                continue
-            if sc > best_f1:
-                best, best_f1 = cand, sc
+    for _ in range(config.calibration_passes):
+        start = best
+        for name, factors in grid.items():
+            default = getattr(base, name)
+            for f in factors:
+                done += 1
+                if progress:
+                    progress(done, steps, f"calibrating method {method}")
+                value = type(default)(default * f)
+                if name == "cb_max":
+                    value = min(value, 255.0)
+                cand = replace(best, **{name: value})
+                if cand in scored:
+                    continue
+                try:
+                    sc = scored[cand] = score(cand)
+                except Exception:  # noqa: BLE001 - a candidate the method rejects is skipped
+                    scored[cand] = float("-inf")
+                    continue
+                if sc > best_f1:
+                    best, best_f1 = cand, sc
+        if best == start:
+            break
     if method == "C":
         models["method_c_params"] = best
     return replace(config, **{key: best})
