@@ -458,7 +458,12 @@ def _report(metrics: dict, config: MangoCountingConfig, specs: list[dict]) -> st
     lines = ["## Image sets (mirror of Table 5.1)", "", "| set | what it varies |", "|---|---|"]
     for spec in specs:
         lines.append(f"| {spec.get('name')} | {spec.get('description', '')} |")
-    lines += ["", "## Table 5.4 (simulated)", "",
+    lines += ["", "Calibration: every method's thresholds by coordinate ascent on the calibration "
+              "set only" + (f", maximising the count F1 less {config.count_bias_weight:g} x the "
+                            "log-ratio of machine to manual count beyond "
+                            f"{100 * config.count_tolerance:g} %" if config.calibrate else
+                            " (off in this run)") + "; the chosen values are in metrics.json "
+              "(`calibrated`).", "", "## Table 5.4 (simulated)", "",
               "Matching: a detection pairs with a counted fruit when its centre is on the "
               "fruit's visible pixels or within "
               f"{config.match_distance_px:g} px (native width) of its centre; Hungarian "
