@@ -14,7 +14,9 @@ not just similar. Only the work is organised differently: the rows run in parall
 being symmetric in its two pixels, is computed once and used for both, which halves the calls
 to ``exp``. The weights go through the C library's ``exp``, as scikit-image's Cython does, so
 the two agree wherever they share a C library. On a 720x480 frame this takes about a third of
-scikit-image's time on one core, and it scales with cores.
+scikit-image's time on one core, and it scales with cores (``NUMBA_NUM_THREADS`` caps them;
+the sweeps set it per worker). Numba may pick GNU OpenMP for its threads, which does not
+survive ``fork()`` after a parallel call: start process pools with "spawn", as the sweeps do.
 """
 
 from __future__ import annotations
