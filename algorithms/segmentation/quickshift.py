@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 
 import numba
 import numpy as np
@@ -31,6 +32,13 @@ from numpy.typing import NDArray
 from algorithms.errors import ValidationError
 
 __all__ = ["quickshift", "quickshift_features", "srgb_to_lab"]
+
+# Numba tries TBB first by default and warns when the TBB it finds is too old (as the one some
+# wheels bring here); OpenMP, then Numba's own work queue, avoid that probe. A user's
+# NUMBA_THREADING_LAYER or NUMBA_THREADING_LAYER_PRIORITY still decides.
+if "NUMBA_THREADING_LAYER" not in os.environ and \
+        "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 #: scale of the tie-breaking noise added to the densities (scikit-image's)
 NOISE_SCALE = 1e-5
