@@ -173,7 +173,7 @@ def train_models(calibration: list, config: MangoCountingConfig, seed: int,
                 model, params_c, _ = fit_c(train_idx, nb)
                 rows += [_evaluate(calibration[i], count_method_c(
                     calibration[i].rgb, model, params_c), config)[0] for i in test_idx]
-            models.setdefault("neighbour_f1", {})[nb] = _f1(rows)
+            models.setdefault("neighbour_f1", {})[nb] = calibration_score(rows, 0.0)
         chosen = max(candidates, key=lambda nb: models["neighbour_f1"][nb])
     models.setdefault("neighbour_f1", {})
     models["C"], models["method_c_params"], seg = fit_c(list(range(len(calibration))), chosen)
@@ -200,13 +200,6 @@ CALIBRATION_GRID: dict[str, dict[str, tuple[float, ...]]] = {
     "C": {"cb_max": (0.96, 0.98, 1.0, 1.02, 1.04, 1.06, 1.1, 2.2), "blue_fraction": (0.5, 1.0),
           "min_blob_px": (0.5, 1.0, 2.0)},
 }
-
-
-def _f1(rows: list[dict]) -> float:
-    from algorithms.counting.evaluation import set_statistics
-
-    f1 = set_statistics(rows)["f1"]
-    return f1 if f1 == f1 else 0.0
 
 
 def calibration_score(rows: list[dict], count_bias_weight: float,
