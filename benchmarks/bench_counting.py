@@ -17,8 +17,8 @@ import time
 
 from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 
-from scenarios.count import _default_models
-from scenarios.mango_counting import METHODS, MangoCountingConfig, count_image
+from scenarios.count import _default_models, models_config
+from scenarios.mango_counting import METHODS, count_image
 from sim.mango import image_set
 
 
@@ -30,9 +30,7 @@ def main() -> None:
     ap.add_argument("--out")
     a = ap.parse_args()
     models = _default_models(None)
-    config = MangoCountingConfig(method_c=models["method_c_params"],
-                                 method_a=models.get("method_a", MangoCountingConfig().method_a),
-                                 method_a_d=models.get("method_a_d"))
+    config = models_config(models)
     images = image_set("1", a.seed, a.images)
     out: dict = {"machine": machine(), "size": f"{images[0].rgb.shape[1]}x"
                  f"{images[0].rgb.shape[0]}", "images": len(images), "methods": {}}

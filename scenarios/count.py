@@ -20,6 +20,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -28,7 +29,10 @@ from recordings.atomic import write_text_atomic
 from recordings.errors import RecordingFormatError
 from recordings.image_masks import image_files, read_image
 
-__all__ = ["count_files", "default_model_dir", "load_models", "save_models"]
+if TYPE_CHECKING:
+    from scenarios.mango_counting import MangoCountingConfig
+
+__all__ = ["count_files", "default_model_dir", "load_models", "models_config", "save_models"]
 
 Progress = Callable[[int, int, str], None]
 MODEL_VERSION = 1
@@ -116,11 +120,24 @@ def _default_models(progress: Progress | None) -> dict:
     return models
 
 
+def models_config(models: dict) -> MangoCountingConfig:
+    """The counting configuration with the parameters a model folder carries (C's, A's, D's)."""
+    from scenarios.mango_counting import MangoCountingConfig
+
+    config = MangoCountingConfig()
+    if "method_c_params" in models:
+        config = replace(config, method_c=models["method_c_params"])
+    for k in ("method_a", "method_a_d"):
+        if models.get(k) is not None:
+            config = replace(config, **{k: models[k]})
+    return config
+
+
 def count_files(images: Sequence[str | Path], out: str | Path, *, method: str,
                 model: str | Path | None = None, scale: float | None = None,
                 progress: Progress | None = None) -> dict:
     """Count fruit in image files (or folders of them) with one method (module docstring)."""
-    from scenarios.mango_counting import METHODS, MangoCountingConfig, count_image
+    from scenarios.mango_counting import METHODS, count_image
 
     if method not in METHODS:
         raise RecordingFormatError(f"--method: expected one of {', '.join(METHODS)}, got "
@@ -133,14 +150,9 @@ def count_files(images: Sequence[str | Path], out: str | Path, *, method: str,
     models: dict = {}
     if method != "A":
         models = load_models(model) if model is not None else _default_models(progress)
-    config = MangoCountingConfig()
-    if "method_c_params" in models:
-        config = replace(config, method_c=models["method_c_params"])
     if method in ("A", "D") and "method_a" not in models and model is None:
         models = _default_models(progress)  # A's thresholds are calibrated too
-    for k in ("method_a", "method_a_d"):
-        if models.get(k) is not None:
-            config = replace(config, **{k: models[k]})
+    config = models_config(models)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
