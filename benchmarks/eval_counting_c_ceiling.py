@@ -24,7 +24,6 @@ from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 from algorithms.counting.evaluation import set_statistics
 from algorithms.counting.method_c import count_method_c
 from algorithms.segmentation.dense import majority_labels
-from algorithms.segmentation.superpixels import superpixels
 from scenarios.mango_counting import MangoCountingConfig, _evaluate, calibrate, train_models
 from sim.mango import MANGO_CLASSES, image_set
 
@@ -51,8 +50,9 @@ def main() -> None:
             small = cv2.resize(im.rgb, size, interpolation=cv2.INTER_AREA)
             truth = cv2.resize((im.classes == fruit).astype(np.uint8), size,
                                interpolation=cv2.INTER_NEAREST).astype(bool)
-            labels = superpixels(small, config.segmentation.superpixels)
-            masks["segmenter"].append(models["C"].predict(small).mask)
+            seg = models["C"].predict(small)
+            labels = seg.superpixels  # the segmenter's own
+            masks["segmenter"].append(seg.mask)
             masks["truth"].append(truth)
             masks["superpixel_oracle"].append(
                 majority_labels(labels, truth, int(labels.max()) + 1)[labels])
