@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import check_rgb
 from algorithms.errors import ValidationError
 
 __all__ = ["NATIVE_WIDTH_PX", "CountResult", "FruitDetection", "check_mask", "check_rgb",
@@ -97,16 +98,6 @@ class CountResult:
     def centres_xy(self) -> NDArray[np.float64]:
         """(N, 2) centres of the detections."""
         return np.array([d.centre_xy for d in self.detections], np.float64).reshape(-1, 2)
-
-
-def check_rgb(name: str, rgb: object) -> NDArray[np.uint8]:
-    """``rgb`` if it is an (H, W, 3) uint8 array, else raise naming ``name``."""
-    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
-            rgb.shape[2] != 3 or rgb.shape[0] < 1 or rgb.shape[1] < 1:
-        raise ValidationError(f"{name}: expected an (H, W, 3) uint8 RGB image, got "
-                              f"{getattr(rgb, 'shape', type(rgb).__name__)} "
-                              f"{getattr(rgb, 'dtype', '')}".rstrip())
-    return rgb
 
 
 def check_mask(name: str, mask: object, shape: tuple[int, int]) -> NDArray[np.bool_]:

@@ -76,10 +76,6 @@ class MethodCParams:
                                   f"{self.min_blob_px}")
 
 
-def _check_rgb(rgb: NDArray) -> NDArray[np.uint8]:
-    return check_rgb("rgb", rgb)
-
-
 def _small(rgb: NDArray[np.uint8], params: MethodCParams) -> NDArray[np.uint8]:
     if rgb.shape[:2] == (params.height, params.width):
         return rgb
@@ -103,7 +99,7 @@ def method_c_mask(rgb: NDArray[np.uint8], segmenter: DenseSegmenter | None,
     ``segmentation`` (the segmenter's mask at the processing size) replaces running
     ``segmenter``, e.g. to try several filter settings on one segmentation.
     """
-    small = _small(_check_rgb(rgb), params)
+    small = _small(check_rgb("rgb", rgb), params)
     seg = segmenter.predict(small).mask if segmentation is None else segmentation
     colour = colour_filter(small, params)
     mask = seg & colour
@@ -143,7 +139,7 @@ def count_method_c(rgb: NDArray[np.uint8], segmenter: DenseSegmenter | None,
                    params: MethodCParams = MethodCParams(),
                    segmentation: NDArray[np.bool_] | None = None) -> CountResult:
     """Method C on one image (any size; detections in the input image's pixels)."""
-    rgb = _check_rgb(rgb)
+    rgb = check_rgb("rgb", rgb)
     mask, stages = method_c_mask(rgb, segmenter, params, segmentation)
     to_full = rgb.shape[1] / params.width
     dets = _blobs(mask, params.min_blob_px, to_full)
@@ -157,7 +153,7 @@ def count_method_d(rgb: NDArray[np.uint8], scale: float, segmenter: DenseSegment
     """Method D: C's mask at full size applied to the image, then method A (5.2.4)."""
     from algorithms.counting.method_a import MethodAParams, count_method_a
 
-    rgb = _check_rgb(rgb)
+    rgb = check_rgb("rgb", rgb)
     mask, stages = method_c_mask(rgb, segmenter, params)
     # the chapter's D uses C's segmentation mask before blob separation
     full = cv2.resize(stages["filtered"].astype(np.uint8), (rgb.shape[1], rgb.shape[0]),
@@ -188,7 +184,7 @@ def calibrate_cb_threshold(images: Sequence[NDArray[np.uint8]],
         raise ValidationError("segmentation_masks: expected one per image")
     cbs, blues, truths = [], [], []
     for k, (rgb, m) in enumerate(zip(images, fruit_masks)):
-        small = _small(_check_rgb(rgb), params)
+        small = _small(check_rgb("rgb", rgb), params)
         t = cv2.resize(np.asarray(m, np.uint8), (params.width, params.height),
                        interpolation=cv2.INTER_NEAREST).astype(bool)
         blue = small[..., 2].astype(np.float32)

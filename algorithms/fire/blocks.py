@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.errors import ValidationError
+from algorithms.checks import check_rgb
 from algorithms.types import BoundingBox
 
 __all__ = [
@@ -180,20 +180,13 @@ class SmokeTurbulenceParams:
 # --------------------------------------------------------------------------------------------
 
 
-def _check_rgb(name: str, rgb: NDArray) -> None:
-    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
-            rgb.shape[2] != 3 or rgb.size == 0:
-        raise ValidationError(f"{name}: expected a non-empty (H, W, 3) uint8 RGB image, got "
-                              f"{getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', '')}")
-
-
 def gray_world(rgb: NDArray[np.uint8], min_mean: float = 1.0) -> NDArray[np.uint8]:
     """Gray-world colour balance (2.2.1): scale each plane so its mean equals the frame's mean.
 
     Values are clamped at 255. A plane whose mean is below ``min_mean`` (an all-dark frame or
     an absent channel) is left unscaled rather than divided by almost zero.
     """
-    _check_rgb("rgb", rgb)
+    check_rgb("rgb", rgb)
     means = np.array(cv2.mean(rgb)[:3])
     gray = float(means.mean())
     if gray < min_mean:

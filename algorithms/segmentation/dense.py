@@ -25,6 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from algorithms.checks import check_rgb
 from algorithms.errors import ValidationError
 from algorithms.model_files import load_npz_model, save_npz_model
 from algorithms.segmentation.dsift import DenseSiftParams, dense_sift
@@ -321,15 +322,8 @@ class SegmentationResult:
     svm_mask: NDArray[np.bool_]
 
 
-def _check_image(name: str, rgb: NDArray) -> None:
-    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
-            rgb.shape[2] != 3:
-        raise ValidationError(f"{name}: expected an (H, W, 3) uint8 image, got "
-                              f"{getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', '')}")
-
-
 def _check_pair(i: int, rgb: NDArray, mask: NDArray) -> None:
-    _check_image(f"images[{i}]", rgb)
+    check_rgb(f"images[{i}]", rgb)
     if not isinstance(mask, np.ndarray) or mask.shape != rgb.shape[:2]:
         raise ValidationError(f"masks[{i}]: expected an (H, W) mask of the image's size "
                               f"{rgb.shape[:2]}, got {getattr(mask, 'shape', None)}")
@@ -413,7 +407,7 @@ class DenseSegmenter:
         """Segment one image (``features`` reuses :func:`image_features` output)."""
         if self.svm is None or self.centroids is None:
             raise ValidationError("model: not trained (call fit or load a model file)")
-        _check_image("rgb", rgb)
+        check_rgb("rgb", rgb)
         p = self.params
         f = features or image_features(rgb, p)
         h = neighbour_histograms(f.word_counts(self.centroids), f.graph, p.neighbours)

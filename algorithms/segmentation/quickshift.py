@@ -29,6 +29,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import check_rgb
 from algorithms.errors import ValidationError
 
 __all__ = ["quickshift", "quickshift_features", "srgb_to_lab"]
@@ -76,10 +77,7 @@ def quickshift(rgb: NDArray[np.uint8], *, ratio: float = 0.5, kernel_size: float
     >>> np.unique(quickshift(img, kernel_size=1.0)).size > 1
     True
     """
-    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
-            rgb.shape[2] != 3:
-        raise ValidationError(f"rgb: expected an (H, W, 3) uint8 image, got "
-                              f"{getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', '')}")
+    check_rgb("rgb", rgb)
     if not ratio > 0:
         raise ValidationError(f"ratio: expected a positive number, got {ratio}")
     features = np.ascontiguousarray(srgb_to_lab(rgb) * ratio)

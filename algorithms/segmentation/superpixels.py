@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from algorithms.checks import check_rgb
 from algorithms.errors import ValidationError
 
 __all__ = ["SuperpixelGraph", "SuperpixelParams", "superpixel_graph", "superpixels"]
@@ -62,10 +63,9 @@ class SuperpixelParams:
 
 
 def _check_rgb(rgb: NDArray) -> None:
-    if not isinstance(rgb, np.ndarray) or rgb.dtype != np.uint8 or rgb.ndim != 3 or \
-            rgb.shape[2] != 3 or rgb.shape[0] < 2 or rgb.shape[1] < 2:
-        raise ValidationError(f"rgb: expected an (H, W, 3) uint8 image of at least 2x2, got "
-                              f"{getattr(rgb, 'shape', None)} {getattr(rgb, 'dtype', '')}")
+    check_rgb("rgb", rgb)
+    if rgb.shape[0] < 2 or rgb.shape[1] < 2:
+        raise ValidationError(f"rgb: expected an image of at least 2x2, got {rgb.shape}")
 
 
 def superpixels(rgb: NDArray[np.uint8], params: SuperpixelParams = SuperpixelParams()
