@@ -46,7 +46,8 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-def _convert(tp: Any, value: Any, path: str) -> Any:
+def _convert(tp: Any, value: Any, path: str, base: Any = None) -> Any:
+    """``value`` as type ``tp``; a mapping for a dataclass updates ``base`` when it is one."""
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if tp is Any:
@@ -55,7 +56,7 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
         if not isinstance(value, Mapping):
             raise ConfigError(f"{path or '<root>'}: expected a mapping for {tp.__name__}, got "
                               f"{type(value).__name__} {value!r}")
-        return build(tp, value, path)
+        return build(tp, value, path, base if isinstance(base, tp) else None)
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
@@ -64,7 +65,7 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
             if a is type(None):
                 continue
             try:
-                return _convert(a, value, path)
+                return _convert(a, value, path, base)
             except ConfigError as exc:
                 errors.append(str(exc))
         raise ConfigError(f"{path}: expected {_type_name(tp)}, got {value!r}")
@@ -115,8 +116,15 @@ def _convert(tp: Any, value: Any, path: str) -> Any:
     raise ConfigError(f"{path}: unsupported configuration type {_type_name(tp)}")
 
 
-def build(cls: type[T], data: Mapping[str, Any] | None, path: str = "") -> T:
+def build(cls: type[T], data: Mapping[str, Any] | None, path: str = "",
+          base: Any = None) -> T:
     """Build dataclass ``cls`` from a mapping, validating every key and value.
+
+    Keys the mapping leaves out keep their values in ``base`` (an instance of ``cls``) when it
+    is given, else the field's default. A nested mapping updates the nested default the same
+    way: with ``segmentation: SegmentationParams = field(default_factory=lambda:
+    SegmentationParams(words=50))``, the mapping ``{"segmentation": {"neighbours": 1}}`` gives
+    ``words=50, neighbours=1``, not the class's own ``words``.
 
     Raises
     ------
@@ -137,13 +145,25 @@ def build(cls: type[T], data: Mapping[str, Any] | None, path: str = "") -> T:
     for name, f in fields.items():
         sub = f"{path}.{name}" if path else name
         if name in data:
-            kwargs[name] = _convert(hints[name], data[name], sub)
+            default = getattr(base, name) if base is not None else _default(f)
+            kwargs[name] = _convert(hints[name], data[name], sub, default)
+        elif base is not None:
+            kwargs[name] = getattr(base, name)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
             raise ConfigError(f"{sub}: required key is missing ({_type_name(hints[name])})")
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"{path or cls.__name__}: {exc}") from None
+
+
+def _default(f: dataclasses.Field) -> Any:
+    """A field's default value (a fresh one from its factory), None without one."""
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
 
 
 def to_dict(obj: Any) -> Any:

@@ -97,10 +97,10 @@ class FieldMockConfig:
     ----------
     world : FieldParams
         The mock field (``layout: mock``; :meth:`FieldParams.mock`). A YAML ``world`` mapping
-        starts from :class:`FieldParams`' defaults, so give ``layout: mock`` in it.
+        changes only the keys it names.
     camera : FieldCameraParams
-        The Carmine (:meth:`FieldCameraParams.carmine`). A YAML ``camera`` mapping starts from
-        the robot camera's defaults: give the Carmine's values and ``depth_noise: {}``.
+        The Carmine (:meth:`FieldCameraParams.carmine`); a YAML ``camera`` mapping changes only
+        the keys it names.
     frames : int
         Frames of the pass (the dissertation's sequence has 400).
     depth_bands_m : list of float
