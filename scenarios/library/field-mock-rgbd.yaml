@@ -10,5 +10,3 @@ tags: [segmentation, reconstruction, rgbd]
 seed: 1
 config:
   frames: 400
-  world: {layout: mock, rows: 2, plants_per_row: 5, weeds_per_m2: 0.3}
-  camera: {width: 640, height: 480, fps: 30.0, hfov_deg: 57.5, depth_noise: {}}
