@@ -118,7 +118,7 @@ CONFIG = MangoCountingConfig
 
 def train_models(calibration: list, config: MangoCountingConfig, seed: int,
                  progress=None) -> dict:  # noqa: ANN001
-    """Method B's classifier, method C's segmenter and Cb threshold, from calibration images."""
+    """Method B's classifier, and method C's segmenter and Cb threshold when C or D is run."""
     import cv2
 
     from algorithms.counting.method_b import MethodB
@@ -134,6 +134,9 @@ def train_models(calibration: list, config: MangoCountingConfig, seed: int,
         [im.classes == wood for im in calibration], [im.scale for im in calibration],
         rng=np.random.default_rng(seed))
     models["train_b_s"] = time.perf_counter() - t0
+    models["train_c_s"] = 0.0
+    if not {"C", "D"} & set(config.methods):
+        return models  # method C's segmenter is needed by C and D only
     pc = config.method_c
     t0 = time.perf_counter()
     small = [cv2.resize(im.rgb, (pc.width, pc.height), interpolation=cv2.INTER_AREA)
@@ -372,9 +375,9 @@ def run(config: MangoCountingConfig, ctx: RunContext) -> RunOutcome:
     models = train_models(calibration, config, ctx.seed, ctx.progress)
     ctx.timings["train_b_s"] = models.pop("train_b_s")
     ctx.timings["train_c_s"] = models.pop("train_c_s")
-    chosen = {"neighbours": models.pop("neighbours"),
+    chosen = {"neighbours": models.pop("neighbours", None),
               "calibration_f1_by_neighbours": {str(k): v for k, v in
-                                               models.pop("neighbour_f1").items()}}
+                                               models.pop("neighbour_f1", {}).items()}}
     if config.calibrate:
         t1 = time.perf_counter()
         for m in ("A", "B", "C", "D"):
@@ -389,7 +392,8 @@ def run(config: MangoCountingConfig, ctx: RunContext) -> RunOutcome:
         ctx.timings[f"render_set_{name}_s"] = time.perf_counter() - t1
     from dataclasses import asdict
 
-    metrics: dict = {"cb_threshold": models["method_c_params"].cb_max, "method_c": chosen,
+    c_params = models.get("method_c_params")
+    metrics: dict = {"cb_threshold": c_params.cb_max if c_params else None, "method_c": chosen,
                      "calibrated": {"A": asdict(config.method_a), "B": asdict(config.method_b),
                                     "D_method_a": asdict(config.method_a_d or
                                                          config.method_a)},

@@ -56,3 +56,13 @@ def test_calibrate_picks_the_best_candidate_on_the_calibration_images(monkeypatc
     out = calibrate("A", images, {}, config)
     assert out.method_a in cands
     assert score(out.method_a) == max(scores)           # ties keep the earlier candidate
+
+
+def test_method_c_is_trained_only_when_c_or_d_runs(monkeypatch):
+    images = image_set("calibration", 5, 2, imaging=MangoImagingParams(width=396, height=264))
+    calls = []
+    monkeypatch.setattr("algorithms.segmentation.dense.image_features",
+                        lambda *a, **k: calls.append(1))
+    models = mc.train_models(images, MangoCountingConfig(methods=["A", "B"]), 1)
+    assert "B" in models and "C" not in models and "method_c_params" not in models
+    assert models["train_c_s"] == 0.0 and not calls
