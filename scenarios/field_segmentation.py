@@ -7,8 +7,15 @@ is chosen by ``targets``: ``plant`` (young plants against the ground, Experiment
 For each target the dictionary is shared, and one SVM (and CRF weight) is trained per
 neighbourhood size ``N``; the report reproduces Fig. 4.6 (per-pixel accuracy against N, with
 and without the CRF) and Table 4.1 (pixel accuracy, hits, misses and false alarms of the
-proposed method at ``table_neighbours`` with the CRF, the sparse-keypoint baseline and the
-colour baseline), with overlays like Fig. 4.9.
+proposed method with the CRF, the sparse-keypoint baseline and the colour baseline), with
+overlays like Fig. 4.9.
+
+Table 4.1's N is ``table_neighbours``, 4.3's N = 2, which 4.3.2 read off Fig. 4.6 ("the
+classifier performs best with N = 2 and CRF post-processing"), i.e. the N of the best
+per-pixel accuracy with the CRF. Fig. 4.6 here is measured on the test rows, so choosing from
+it would tune on the test set; ``select_neighbours`` applies the same criterion to a row-wise
+cross-validation inside the training rows instead (for data other than the chapter's). The
+report gives every N's test figures (and the cross-validated accuracies when selecting).
 """
 
 from __future__ import annotations
@@ -57,7 +64,14 @@ class FieldSegmentationConfig:
     neighbours : list of int
         The N of Fig. 4.6.
     table_neighbours : int
-        The N of Table 4.1's proposed method (4.3: 2).
+        The N of Table 4.1's proposed method (4.3: 2) unless ``select_neighbours``.
+    select_neighbours : bool
+        Instead choose Table 4.1's N among ``neighbours`` by the best out-of-fold per-pixel
+        accuracy with the CRF (Fig. 4.6's criterion) in a cross-validation over ``cv_folds``
+        groups of whole training rows (rows dealt round-robin); ties go to the smaller N.
+        Off by default: on the simulated field it picked N = 1 for seed 2 (out-of-fold
+        accuracies within 0.1 % of each other) and did not change the hits.
+    cv_folds : int
     segmentation : SegmentationParams
     baselines : bool
         Also train and score the sparse-keypoint and colour baselines.
@@ -76,6 +90,8 @@ class FieldSegmentationConfig:
     targets: list[Target] = field(default_factory=lambda: ["fruit", "fruit+crown"])
     neighbours: list[int] = field(default_factory=lambda: [0, 1, 2, 3])
     table_neighbours: int = 2
+    select_neighbours: bool = False
+    cv_folds: int = 2
     segmentation: SegmentationParams = field(default_factory=SegmentationParams)
     baselines: bool = True
     overlays: int = 3
@@ -86,7 +102,10 @@ class FieldSegmentationConfig:
                              f"{sorted(set(self.train_rows) & set(self.test_rows))}")
         if not self.train_rows or not self.test_rows:
             raise ValueError("train_rows and test_rows must not be empty")
-        if self.table_neighbours not in self.neighbours:
+        if self.select_neighbours and not 2 <= self.cv_folds <= len(self.train_rows):
+            raise ValueError(f"cv_folds: expected 2 to {len(self.train_rows)} (the training "
+                             f"rows), got {self.cv_folds}")
+        if not self.select_neighbours and self.table_neighbours not in self.neighbours:
             raise ValueError(f"table_neighbours {self.table_neighbours} must be one of "
                              f"neighbours {self.neighbours}")
 
@@ -160,7 +179,7 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             return score_frames(masks, yte, instances=inst, min_fruit_px=min_px)
 
         fig46: dict = {}
-        best = None
+        results: dict = {}
         for n in config.neighbours:
             seg = DenseSegmenter(replace(p, neighbours=n))
             seg.centroids = shared_dictionary
@@ -174,10 +193,16 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             without = score([r.svm_mask for r in res])
             fig46[str(n)] = {"svm": _scores(without), "svm_crf": _scores(with_crf),
                              "crf_weight": seg.crf_weight, "svm_c": seg.svm.c}
-            if n == config.table_neighbours:
-                best = (with_crf, res)
+            results[n] = (with_crf, res)
             ctx.progress(config.neighbours.index(n) + 1, len(config.neighbours),
                          f"{target}: N")
+        if config.select_neighbours:
+            cv = _cross_validate_neighbours(config, train, feats_train, ytr, shared_dictionary,
+                                            ctx.seed + ti, ctx)
+            chosen = max(cv, key=lambda n: (cv[n], -n))
+        else:
+            cv, chosen = {}, config.table_neighbours
+        best = results[chosen]
         table = {"proposed": _scores(best[0])}
         masks = {"proposed": [r.mask for r in best[1]]}
         if config.baselines:
@@ -187,7 +212,8 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             col = ColorBackprojection().fit([f.rgb for f in train], ytr)
             masks["colour"] = [col.predict(f.rgb) for f in test]
             table["colour"] = _scores(score(masks["colour"]))
-        target_metrics = {"fig_4_6": fig46, "table_4_1": table}
+        target_metrics = {"fig_4_6": fig46, "table_4_1": table, "table_neighbours": chosen,
+                          "cv_pixel_accuracy": {str(n): v for n, v in cv.items()}}
         if target in ("fruit", "fruit+crown") and config.baselines:
             pr, sk_ = table["proposed"], table["sparse_keypoints"]
             bars = {"pixel_accuracy": pr["pixel_accuracy"] >= TABLE_4_1["pixel_accuracy"],
@@ -200,7 +226,7 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             target_metrics["bars"] = bars
             all_passed.append(all(bars.values()))
         metrics["targets"][target] = target_metrics
-        lines += _report_target(target, fig46, table, config)
+        lines += _report_target(target, fig46, table, chosen, cv)
         overlay_sets.append((target, test, yte, masks))
     plots = [_plot_fig46(ctx, metrics["targets"], config)]
     plots.append(_plot_overlays(ctx, overlay_sets, config.overlays))
@@ -221,14 +247,21 @@ def _pct(v: float) -> str:
     return "n/a" if v != v else f"{100 * v:.2f} %"
 
 
-def _report_target(target: str, fig46: dict, table: dict, config: FieldSegmentationConfig
+def _report_target(target: str, fig46: dict, table: dict, chosen: int, cv: dict
                    ) -> list[str]:
-    lines = [f"## Target `{target}`", "", "### Fig. 4.6: per-pixel accuracy against N", "",
-             "| N | SVM | SVM + CRF | CRF weight |", "|---|---|---|---|"]
+    cv_head = " CV accuracy (training rows) |" if cv else ""
+    lines = [f"## Target `{target}`", "", "### Fig. 4.6: per-pixel accuracy against N (test "
+             "rows)", "", f"| N | SVM | SVM + CRF | CRF weight | hits (SVM + CRF) |{cv_head}",
+             "|---|---|---|---|---|" + ("---|" if cv else "")]
     for n, r in fig46.items():
+        c = r["svm_crf"]
+        cv_cell = f" {_pct(cv[int(n)])} |" if cv else ""
         lines.append(f"| {n} | {_pct(r['svm']['pixel_accuracy'])} | "
-                     f"{_pct(r['svm_crf']['pixel_accuracy'])} | {r['crf_weight']:g} |")
-    lines += ["", f"### Table 4.1 (proposed: N = {config.table_neighbours} with CRF)", "",
+                     f"{_pct(c['pixel_accuracy'])} | {r['crf_weight']:g} | "
+                     f"{c['hits']}/{c['fruits']} |{cv_cell}")
+    how = ("chosen by the best cross-validated accuracy with the CRF inside the training "
+           "rows" if cv else "fixed by the configuration (4.3: 2)")
+    lines += ["", f"### Table 4.1 (proposed: N = {chosen} with CRF, {how})", "",
               "| method | pixel accuracy | hits | misses | false alarms |", "|---|---|---|---|---|"]
     for m, s in table.items():
         lines.append(f"| {m} | {_pct(s['pixel_accuracy'])} | {_pct(s['hit_rate'])} | "
@@ -236,6 +269,30 @@ def _report_target(target: str, fig46: dict, table: dict, config: FieldSegmentat
     lines += ["| dissertation, proposed | 97.657 % | 96.67 % | 3.22 % | 0.645 % |",
               "| dissertation, Moonrinta et al. | 84.94 % | 90 % | 10 % | 0.887 % |", ""]
     return lines
+
+
+def _cross_validate_neighbours(config: FieldSegmentationConfig, train: list, feats: list,
+                               truth: list, dictionary: np.ndarray, seed: int,
+                               ctx: RunContext) -> dict[int, float]:
+    """Out-of-fold per-pixel accuracy with the CRF of each N, folds of whole training rows."""
+    folds = [set(config.train_rows[k::config.cv_folds]) for k in range(config.cv_folds)]
+    rows = [f.row for f in train]
+    out: dict[int, float] = {}
+    for n in config.neighbours:
+        pred: list = [None] * len(train)
+        for k, held in enumerate(folds):
+            fit_idx = [i for i, r in enumerate(rows) if r not in held]
+            val_idx = [i for i, r in enumerate(rows) if r in held]
+            seg = DenseSegmenter(replace(config.segmentation, neighbours=n))
+            seg.centroids = dictionary
+            seg.fit([train[i].rgb for i in fit_idx], [truth[i] for i in fit_idx], seed=seed,
+                    features=[feats[i] for i in fit_idx])
+            for i in val_idx:
+                pred[i] = seg.predict(train[i].rgb, features=feats[i]).mask
+            ctx.progress(config.neighbours.index(n) * len(folds) + k + 1,
+                         len(config.neighbours) * len(folds), "cross-validating N")
+        out[n] = score_frames(pred, truth).pixel_accuracy
+    return out
 
 
 def _plot_fig46(ctx: RunContext, targets: dict, config: FieldSegmentationConfig) -> str:
