@@ -271,6 +271,8 @@ def calibrate(method: str, images: list, models: dict, config: MangoCountingConf
             masked.append((np.where(full[..., None], im.rgb, 0).astype(np.uint8), full))
     base = getattr(config, "method_a" if method == "D" else key)
 
+    fractions: dict = {}
+
     def score(params) -> float:  # noqa: ANN001
         rows = []
         for i, im in enumerate(images):
@@ -284,7 +286,12 @@ def calibrate(method: str, images: list, models: dict, config: MangoCountingConf
                 b = MethodB.__new__(MethodB)
                 b.__dict__.update(models["B"].__dict__)
                 b.params = params
-                res = b.count(im.rgb, im.scale)
+                # the KNN map depends on these two parameters only; the grid varies the
+                # later stages, so each image's map is computed once
+                key = (i, params.smoothness_window_px, params.k_neighbours)
+                if key not in fractions:
+                    fractions[key] = b.fruit_fraction(im.rgb, im.scale)
+                res = b.count(im.rgb, im.scale, fraction=fractions[key])
             rows.append(_evaluate(im, res, config)[0])
         return calibration_score(rows, config.count_bias_weight, config.count_tolerance)
 

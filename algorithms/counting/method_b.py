@@ -589,7 +589,8 @@ class MethodB:
         return float(np.mean(self.fruit_hist[b] - self.trunk_hist[b])) if b.size else 0.0
 
     # ---------------------------------------------------------------- counting
-    def count(self, rgb: NDArray[np.uint8], scale: float) -> CountResult:
+    def count(self, rgb: NDArray[np.uint8], scale: float,
+              fraction: NDArray[np.floating] | None = None) -> CountResult:
         """Count fruit in one image.
 
         Parameters
@@ -597,6 +598,9 @@ class MethodB:
         rgb : (H, W, 3) uint8 ndarray
         scale : float
             Image width / 4752.
+        fraction : (H, W) float ndarray, optional
+            :meth:`fruit_fraction` of this image by this model, when already computed (a
+            calibration that varies only the later stages' parameters reuses it).
 
         Returns
         -------
@@ -615,7 +619,13 @@ class MethodB:
         s = check_scale(scale)
         p = self.params
         h, w = rgb.shape[:2]
-        frac = self.fruit_fraction(rgb, s)
+        if fraction is None:
+            frac = self.fruit_fraction(rgb, s)
+        else:
+            frac = np.asarray(fraction)
+            if frac.shape != (h, w):
+                raise ValidationError(f"fraction: expected the image's shape {(h, w)}, got "
+                                      f"{frac.shape}")
         st: dict[str, NDArray] = {"fruit_pixels": frac > 0.5}
         r_open = p.opening_radius_px * s
         seeds = st["fruit_pixels"].astype(np.uint8)

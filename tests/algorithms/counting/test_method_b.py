@@ -51,6 +51,17 @@ def test_counts_another_image_within_tolerance(model, test_scene):
         assert d.area_px == pytest.approx(np.pi * d.ellipse[2] * d.ellipse[3])
 
 
+def test_a_precomputed_fruit_fraction_gives_the_same_count(model, test_scene):
+    sc, s = test_scene, scale_for(test_scene.rgb)
+    direct = model.count(sc.rgb, s)
+    reused = model.count(sc.rgb, s, fraction=model.fruit_fraction(sc.rgb, s))
+    assert np.array_equal([d.centre_xy for d in reused.detections],
+                          [d.centre_xy for d in direct.detections])
+    assert np.array_equal(reused.mask, direct.mask)
+    with pytest.raises(ValidationError, match="fraction: expected the image's shape"):
+        model.count(sc.rgb, s, fraction=np.zeros((3, 4), np.float32))
+
+
 def test_training_is_deterministic_per_seed():
     sc = scene(1)
     a, b, c = train(sc, seed=3), train(sc, seed=3), train(sc, seed=4)
