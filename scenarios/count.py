@@ -5,7 +5,7 @@
 outlined). Methods B-D need trained models: ``--model DIR`` names a folder written by
 :func:`save_models` (``method_b.npz``, ``segmenter.npz``, ``method_c.json``); without it the
 testbed trains them on its own synthetic calibration set (:func:`sim.mango.image_set`, seed 1)
-the first time and keeps them in ``$XDG_CACHE_HOME/vismon/mango-models-v1-r2`` (default
+the first time and keeps them in ``$XDG_CACHE_HOME/vismon/mango-models-v1-r3`` (default
 ``~/.cache``). ``--scale`` is the image width over the native 4752-px width of the chapter's
 camera, which sizes every pixel parameter; by default it is the image's own width / 4752, i.e.
 the image is taken to be a whole frame of that camera.
@@ -39,7 +39,7 @@ MODEL_VERSION = 1
 #: Version of the recipe that builds the default models (training and calibration of
 #: :mod:`scenarios.mango_counting`); bumped when it changes, so a cache built by an older
 #: recipe is rebuilt instead of reused.
-DEFAULT_RECIPE = 2
+DEFAULT_RECIPE = 3
 
 
 def default_model_dir() -> Path:

@@ -270,7 +270,11 @@ class MangoSetSpec:
         Whether one image holds a whole canopy (Table 5.1's proportion of canopy imaged).
     trees : MangoTreeParams
     default_images : int
-        Images :func:`image_set` renders when not told otherwise (one per tree).
+        Images :func:`image_set` renders when not told otherwise (one per tree): 20. 5.2.5
+        scored sensitivity, FER and F1 on the first 20 images of the larger sets (0, 2, 3, 3A,
+        3B) and on all of the smaller ones (calibration, 1, 4, 4A), whose sizes Table 5.1's
+        text does not give; 20 for those too. With 8 calibration images method B's calibrated
+        count bias varied from orchard to orchard by 20 % (seeds 1-3; see the README).
     """
 
     name: str
@@ -285,7 +289,7 @@ class MangoSetSpec:
     exposure_stops: float
     whole_canopy: bool
     trees: MangoTreeParams = field(default_factory=MangoTreeParams)
-    default_images: int = 8
+    default_images: int = 20
 
 
 MANGO_SETS: dict[str, MangoSetSpec] = {s.name: s for s in (

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 
 
 def test_method_b_counts_sets_0_to_2_within_the_bar(tmp_path):
-    """Seed 1, 8 images a set: B within 85-115 % of the true count with F1 >= 0.68 on each of
+    """Seed 1, 20 images a set: B within 85-115 % of the true count with F1 >= 0.68 on each of
     sets 0, 1 and 2, every method reported on every set."""
     folder, _ = run_scenario(resolve("mango-counting"), overrides=['sets=["0","1","2"]'],
                              out_dir=tmp_path / "run")
