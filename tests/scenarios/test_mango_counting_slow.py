@@ -28,3 +28,14 @@ def test_method_b_counts_sets_0_to_2_within_the_bar(tmp_path):
             st = metrics["sets"][s][m]
             assert st["per_image"] and st["f1"] == st["f1"], (s, m)
     assert "Table 5.4" in (folder / "report.md").read_text()
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_method_b_meets_the_bar_on_other_orchards(tmp_path, seed):
+    """Seeds 2 and 3 (other simulated orchards, each calibrated on its own calibration set),
+    method B alone: within 85-115 % with F1 >= 0.68 on sets 0, 1 and 2."""
+    folder, _ = run_scenario(resolve("mango-counting"), seed=seed,
+                             overrides=['sets=["0","1","2"]', "methods=[B]"],
+                             out_dir=tmp_path / "run")
+    bar = json.loads((folder / "metrics.json").read_text())["bar"]
+    assert all(bar[f"{s}.B"]["ok"] for s in ("0", "1", "2")), bar
