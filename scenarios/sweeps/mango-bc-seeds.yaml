@@ -2,8 +2,8 @@ name: mango-bc-seeds
 description: >
   The counting bar's sets (validation sets 0-2) with methods B and C on three simulated
   orchards, seeds 1-3, each calibrated on its own calibration set: how F1 and % fruit
-  predicted vary with the orchard and the methods' random draws. About 7-8 min per seed on 2
-  cores.
+  predicted vary with the orchard and the methods' random draws. About 15-25 min per seed on 2
+  cores (20 images per set).
 scenarios: [mango-counting]
 seeds: {start: 1, count: 3}
 set: {methods: [B, C], sets: ["0", "1", "2"]}
