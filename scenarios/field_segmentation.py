@@ -193,7 +193,7 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             without = score([r.svm_mask for r in res])
             fig46[str(n)] = {"svm": _scores(without), "svm_crf": _scores(with_crf),
                              "crf_weight": seg.crf_weight, "svm_c": seg.svm.c}
-            results[n] = (with_crf, res)
+            results[n] = (with_crf, [r.mask for r in res])  # masks only: 4 N x all frames
             ctx.progress(config.neighbours.index(n) + 1, len(config.neighbours),
                          f"{target}: N")
         if config.select_neighbours:
@@ -204,7 +204,7 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             cv, chosen = {}, config.table_neighbours
         best = results[chosen]
         table = {"proposed": _scores(best[0])}
-        masks = {"proposed": [r.mask for r in best[1]]}
+        masks = {"proposed": best[1]}
         if config.baselines:
             sk = SparseKeypoints().fit([f.rgb for f in train], ytr, seed=ctx.seed)
             masks["sparse_keypoints"] = [sk.predict(f.rgb) for f in test]
