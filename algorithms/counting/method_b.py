@@ -547,17 +547,38 @@ class MethodB:
         self.trunk_hist = colour_histogram_probability(tp, p.colour_bins)
         self.training = {"images": n, "samples": int(len(y)), "fruit_samples": int(y.sum()),
                          "trunk_pixels": int(len(tp)), "fruit_pixels":
-                         int(sum(len(f) for f in fruit_px))}
+                         int(sum(len(f) for f in fruit_px)),
+                         # the samples' S feature depends on it: later params must agree
+                         "smoothness_window_px": p.smoothness_window_px}
         self._knn = None
         return self
+
+    def _check_params(self) -> None:
+        """Reject parameters the trained arrays were not made with (they need a refit).
+
+        The samples' smoothness feature was computed over the fit-time window and the colour
+        histograms have the fit-time bin count; ``k_neighbours`` may change freely (the KNN is
+        rebuilt).
+        """
+        p = self.params
+        fitted = self.training.get("smoothness_window_px")
+        if fitted is not None and int(fitted) != p.smoothness_window_px:
+            raise ValidationError(f"MethodB.params.smoothness_window_px: the model was trained "
+                                  f"with S over {fitted} px windows, got "
+                                  f"{p.smoothness_window_px}; fit again with the new value")
+        if self.fruit_hist is not None and self.fruit_hist.shape != (p.colour_bins ** 3,):
+            raise ValidationError(f"MethodB.params.colour_bins: the model's histograms have "
+                                  f"{len(self.fruit_hist)} cells, got colour_bins "
+                                  f"{p.colour_bins} ({p.colour_bins ** 3} cells); fit again")
 
     def _classifier(self):
         if self.samples is None:
             raise ValidationError("model: not trained (call fit or load a model file)")
-        if self._knn is None:
+        self._check_params()
+        k = min(self.params.k_neighbours, len(self.samples))
+        if self._knn is None or self._knn.n_neighbors != k:  # params may change after fit
             from sklearn.neighbors import KNeighborsClassifier
 
-            k = min(self.params.k_neighbours, len(self.samples))
             self._knn = KNeighborsClassifier(n_neighbors=k, algorithm="kd_tree").fit(
                 (self.samples - self.feature_mean) / self.feature_std, self.labels)
         return self._knn
@@ -585,6 +606,7 @@ class MethodB:
         """``sigma = mean_i [P(I_i | fruit) - P(I_i | trunk)]`` of (N, 3) blob pixels (5.2.4)."""
         if self.fruit_hist is None or self.trunk_hist is None:
             raise ValidationError("model: not trained (call fit or load a model file)")
+        self._check_params()
         b = _colour_bin(np.asarray(rgb_pixels).reshape(-1, 3), self.params.colour_bins)
         return float(np.mean(self.fruit_hist[b] - self.trunk_hist[b])) if b.size else 0.0
 

@@ -62,6 +62,23 @@ def test_a_precomputed_fruit_fraction_gives_the_same_count(model, test_scene):
         model.count(sc.rgb, s, fraction=np.zeros((3, 4), np.float32))
 
 
+def test_parameters_changed_after_fit_rebuild_the_knn_or_are_refused(test_scene):
+    from dataclasses import replace
+
+    sc, s = test_scene, scale_for(test_scene.rgb)
+    m = train(scene(1))
+    m.fruit_fraction(sc.rgb, s)                        # builds the k = 5 classifier
+    m.params = replace(m.params, k_neighbours=1)
+    fresh = train(scene(1), replace(m.params, k_neighbours=1))
+    assert np.array_equal(m.fruit_fraction(sc.rgb, s), fresh.fruit_fraction(sc.rgb, s))
+    m.params = replace(m.params, smoothness_window_px=m.params.smoothness_window_px + 6)
+    with pytest.raises(ValidationError, match="smoothness_window_px: the model was trained"):
+        m.fruit_fraction(sc.rgb, s)
+    m.params = replace(fresh.params, colour_bins=fresh.params.colour_bins * 2)
+    with pytest.raises(ValidationError, match="colour_bins: the model's histograms"):
+        m.count(sc.rgb, s)
+
+
 def test_training_is_deterministic_per_seed():
     sc = scene(1)
     a, b, c = train(sc, seed=3), train(sc, seed=3), train(sc, seed=4)
