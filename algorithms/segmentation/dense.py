@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from algorithms.checks import check_rgb
 from algorithms.errors import ValidationError
 from algorithms.model_files import load_npz_model, save_npz_model
-from algorithms.segmentation.dsift import DenseSiftParams, dense_sift
+from algorithms.segmentation.dsift import DenseSiftParams, dense_sift, grid_centres
 from algorithms.segmentation.superpixels import (
     SuperpixelGraph,
     SuperpixelParams,
@@ -131,21 +131,34 @@ class SegmentationParams:
 class ImageFeatures:
     """An image's superpixels, graph and, once a dictionary exists, its word counts.
 
+    The dense SIFT descriptors are not held: at step 1 they are 128 float32 per pixel (177 MB
+    for a 720x480 frame, so a scenario's 60 frames took 12 GB), and they are needed only to
+    draw the dictionary's sample and to count each dictionary's words, so
+    :attr:`descriptors` recomputes them from the image (about 0.12 s at 720x480) each time.
+
     Attributes
     ----------
     labels : (H, W) int32 superpixel ids
     graph : SuperpixelGraph
-    descriptors : (M, 128) float32
-        Dense SIFT descriptors whose centre lies in the image.
     owner : (M,) int64
-        Superpixel containing each descriptor's centre.
+        Superpixel containing each descriptor's centre (descriptors whose centre lies in the
+        image, in :meth:`DenseSift.flat` order).
+    rgb : (H, W, 3) uint8
+        The image (a private copy).
+    sift : DenseSiftParams
     """
 
     labels: NDArray[np.int32]
     graph: SuperpixelGraph
-    descriptors: NDArray[np.float32]
     owner: NDArray[np.int64]
+    rgb: NDArray[np.uint8]
+    sift: DenseSiftParams
     _counts: dict = field(default_factory=dict, init=False, repr=False)
+
+    @property
+    def descriptors(self) -> NDArray[np.float32]:
+        """(M, 128) float32 dense SIFT descriptors, recomputed from :attr:`rgb`."""
+        return dense_sift(self.rgb, self.sift).flat()
 
     def word_counts(self, centroids: NDArray[np.float32]) -> NDArray[np.float64]:
         """(K, V) counts of each word among the descriptors of each superpixel.
@@ -163,15 +176,15 @@ class ImageFeatures:
 
 
 def image_features(rgb: NDArray[np.uint8], params: SegmentationParams) -> ImageFeatures:
-    """Superpixels, their graph and the dense SIFT descriptors of one image."""
+    """Superpixels, their graph and the dense SIFT grid of one image."""
     labels = superpixels(rgb, params.superpixels)
     graph = superpixel_graph(labels, rgb)
-    ds = dense_sift(rgb, params.sift)
-    c = ds.centres()
     h, w = labels.shape
+    c = grid_centres(h, w, params.sift)
     xi = np.clip(np.floor(c[:, 0]).astype(np.int64), 0, w - 1)
     yi = np.clip(np.floor(c[:, 1]).astype(np.int64), 0, h - 1)
-    return ImageFeatures(labels, graph, ds.flat(), labels[yi, xi].astype(np.int64))
+    return ImageFeatures(labels, graph, labels[yi, xi].astype(np.int64),
+                         np.array(rgb, np.uint8, copy=True), params.sift)
 
 
 def assign_words(descriptors: NDArray[np.float32], centroids: NDArray[np.float32],
@@ -462,7 +475,7 @@ def train_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
     """k-means (mini-batch) centroids of ``count`` descriptors drawn over all images."""
     from sklearn.cluster import MiniBatchKMeans
 
-    sizes = np.array([len(f.descriptors) for f in feats])
+    sizes = np.array([len(f.owner) for f in feats])
     total = int(sizes.sum())
     if total < words:
         raise ValidationError(f"training: {total} descriptors, fewer than {words} words")

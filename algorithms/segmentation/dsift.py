@@ -61,7 +61,7 @@ from numpy.typing import NDArray
 
 from algorithms.errors import ValidationError
 
-__all__ = ["DenseSift", "DenseSiftParams", "DenseSiftWindow", "dense_sift"]
+__all__ = ["DenseSift", "DenseSiftParams", "DenseSiftWindow", "dense_sift", "grid_centres"]
 
 NUM_SPATIAL_BINS = 4  # per axis: 4x4 spatial bins
 NUM_ORIENTATION_BINS = 8
@@ -187,12 +187,7 @@ class DenseSift:
         (Hg * Wg, 2) float32 ndarray
         """
         hg, wg = self.descriptors.shape[:2]
-        x = self.x0 + self.step * np.arange(wg, dtype=np.float32)
-        y = self.y0 + self.step * np.arange(hg, dtype=np.float32)
-        out = np.empty((hg, wg, 2), np.float32)
-        out[..., 0] = x[None, :]
-        out[..., 1] = y[:, None]
-        return out.reshape(-1, 2)
+        return _centres(hg, wg, self.x0, self.y0, self.step)
 
     def flat(self) -> NDArray[np.float32]:
         """The descriptors as rows, row-major over the grid (a view, not a copy).
@@ -202,6 +197,34 @@ class DenseSift:
         (Hg * Wg, 128) float32 ndarray
         """
         return self.descriptors.reshape(-1, DESCRIPTOR_SIZE)
+
+
+def _centres(hg: int, wg: int, x0: float, y0: float, step: int) -> NDArray[np.float32]:
+    x = x0 + step * np.arange(wg, dtype=np.float32)
+    y = y0 + step * np.arange(hg, dtype=np.float32)
+    out = np.empty((hg, wg, 2), np.float32)
+    out[..., 0] = x[None, :]
+    out[..., 1] = y[:, None]
+    return out.reshape(-1, 2)
+
+
+def grid_centres(height: int, width: int, params: DenseSiftParams = DenseSiftParams()
+                 ) -> NDArray[np.float32]:
+    """The centres :func:`dense_sift` gives an ``height`` x ``width`` image, without computing it.
+
+    Returns
+    -------
+    (Hg * Wg, 2) float32 ndarray
+        ``(x, y)`` in the row-major order of :meth:`DenseSift.flat`.
+    """
+    b, step = params.bin_size, params.step
+    support = NUM_SPATIAL_BINS * b
+    if height < support or width < support:
+        raise ValidationError(f"image: expected at least {support}x{support} pixels for bin "
+                              f"size {b}, got {height}x{width}")
+    c0 = 2.0 * b - 0.5
+    return _centres((height - support) // step + 1, (width - support) // step + 1, c0, c0,
+                    int(step))
 
 
 def dense_sift(image: NDArray, params: DenseSiftParams = DenseSiftParams()) -> DenseSift:

@@ -2,8 +2,8 @@ name: field-mature-seeds
 description: >
   Table 4.1's fruit rows (field-mature-rows, crown not part of the fruit) on four simulated
   fields, seeds 1-4: how pixel accuracy, hits and false alarms of the proposed method and the
-  sparse-keypoint baseline vary with the field. About 4-6 min per seed on 2 cores; run it with
-  --workers 1 (a run holds about 11 GB).
+  sparse-keypoint baseline vary with the field. About 2.5 min per seed alone on 2 cores; a run
+  holds about 2 GB, so --workers 2 fits.
 scenarios: [field-mature-rows]
 seeds: {start: 1, count: 4}
 set: {targets: [fruit]}

@@ -76,6 +76,18 @@ def test_quickshift_is_the_default_and_labels_are_dense():
         superpixels(np.zeros((5, 5), np.uint8))
 
 
+def test_features_recompute_descriptors_from_a_private_copy_of_the_image():
+    from algorithms.segmentation.dsift import dense_sift
+
+    img, _ = textured(0)
+    p = small_params()
+    f = image_features(img, p)
+    want = dense_sift(img, p.sift).flat()
+    img[:] = 0                                        # the caller's array may change
+    np.testing.assert_array_equal(f.descriptors, want)
+    assert len(f.owner) == len(want) and f.owner.max() < f.graph.n
+
+
 def test_neighbour_histograms_are_l1_and_grow_with_hops():
     img, _ = textured(1)
     p = small_params()

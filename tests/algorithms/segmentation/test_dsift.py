@@ -13,6 +13,7 @@ from algorithms.segmentation.dsift import (
     DenseSiftWindow,
     _normalise_clamp,
     dense_sift,
+    grid_centres,
 )
 
 H, W = 96, 128
@@ -173,6 +174,9 @@ def test_grid_shape_and_centres(step, bin_size, shape):
     flat = d.flat()
     assert flat.shape == (hg * wg, 128) and np.shares_memory(flat, d.descriptors)
     np.testing.assert_array_equal(flat[wg + 2], d.descriptors[1, 2])
+    # the geometry alone, without computing descriptors
+    np.testing.assert_array_equal(grid_centres(H, W, DenseSiftParams(step=step,
+                                                                  bin_size=bin_size)), centres)
 
 
 def test_coarser_step_samples_the_step_one_grid():
