@@ -204,6 +204,11 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             cv, chosen = {}, config.table_neighbours
         best = results[chosen]
         table = {"proposed": _scores(best[0])}
+        # each miss of the proposed method, to tell fruit cut by the frame from others
+        table["proposed"]["missed"] = [
+            {"frame": m.frame, "fruit": m.fruit, "visible_px": m.visible_px,
+             "predicted_fraction": round(m.predicted_fraction, 4), "at_edge": m.at_edge}
+            for m in best[0].misses]
         masks = {"proposed": best[1]}
         if config.baselines:
             sk = SparseKeypoints().fit([f.rgb for f in train], ytr, seed=ctx.seed)
@@ -268,6 +273,17 @@ def _report_target(target: str, fig46: dict, table: dict, chosen: int, cv: dict
                      f"{_pct(s['miss_rate'])} | {100 * s['false_alarm_rate']:.3f} % |")
     lines += ["| dissertation, proposed | 97.657 % | 96.67 % | 3.22 % | 0.645 % |",
               "| dissertation, Moonrinta et al. | 84.94 % | 90 % | 10 % | 0.887 % |", ""]
+    missed = table["proposed"].get("missed", [])
+    if missed:
+        cut = sum(m["at_edge"] for m in missed)
+        lines += [f"Misses of the proposed method: {len(missed)} ({cut} of them fruit cut by "
+                  "the frame's edge).", "",
+                  "| test frame | fruit id | visible px | predicted | cut by the frame edge |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {m['frame']} | {m['fruit']} | {m['visible_px']} | "
+                  f"{100 * m['predicted_fraction']:.0f} % | {'yes' if m['at_edge'] else 'no'} |"
+                  for m in missed]
+        lines.append("")
     return lines
 
 

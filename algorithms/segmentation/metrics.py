@@ -20,12 +20,36 @@ from numpy.typing import NDArray
 
 from algorithms.errors import ValidationError
 
-__all__ = ["SegmentationScores", "score_frames"]
+__all__ = ["Miss", "SegmentationScores", "score_frames"]
+
+
+@dataclass(frozen=True)
+class Miss:
+    """One missed fruit: where it was and how much of it was predicted.
+
+    Attributes
+    ----------
+    frame : int
+        Index of the frame in the scored lists.
+    fruit : int
+        Its instance id (or connected-region label without instance maps).
+    visible_px : int
+    predicted_fraction : float
+        Share of its visible pixels predicted fruit (below the hit fraction).
+    at_edge : bool
+        Some of its visible pixels lie on the frame's border: the frame cuts it.
+    """
+
+    frame: int
+    fruit: int
+    visible_px: int
+    predicted_fraction: float
+    at_edge: bool
 
 
 @dataclass(frozen=True)
 class SegmentationScores:
-    """Table 4.1's columns over a set of frames (fractions in [0, 1])."""
+    """Table 4.1's columns over a set of frames (fractions in [0, 1]), and each miss."""
 
     pixel_accuracy: float
     hit_rate: float
@@ -35,6 +59,7 @@ class SegmentationScores:
     hits: int
     frames: int
     iou: float
+    misses: tuple[Miss, ...] = ()
 
 
 def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
@@ -52,6 +77,7 @@ def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
         raise ValidationError(f"instances: expected {len(truth)} maps, got {len(instances)}")
     correct = total = fruits = hits = 0
     fa, inter, union = [], 0, 0
+    misses: list[Miss] = []
     for i, (p, t) in enumerate(zip(predicted, truth)):
         p, t = np.asarray(p, bool), np.asarray(t, bool)
         if p.shape != t.shape:
@@ -71,8 +97,14 @@ def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
             uniq, inv, size = np.unique(flat, return_inverse=True, return_counts=True)
             covered = np.bincount(inv, p[t].astype(np.float64), minlength=len(uniq))
             keep = (size >= min_fruit_px) & (uniq >= 0)
+            hit = covered / size >= hit_fraction
             fruits += int(keep.sum())
-            hits += int(((covered / size >= hit_fraction) & keep).sum())
+            hits += int((hit & keep).sum())
+            edge = set(np.concatenate([ids[0], ids[-1], ids[:, 0], ids[:, -1]]).tolist())
+            misses += [Miss(i, int(u), int(n), float(c / n), int(u) in edge)
+                       for u, n, c in zip(uniq[keep & ~hit], size[keep & ~hit],
+                                          covered[keep & ~hit])]
     return SegmentationScores(correct / total, hits / fruits if fruits else float("nan"),
                               1 - hits / fruits if fruits else float("nan"), float(np.mean(fa)),
-                              fruits, hits, len(truth), inter / union if union else 1.0)
+                              fruits, hits, len(truth), inter / union if union else 1.0,
+                              tuple(misses))

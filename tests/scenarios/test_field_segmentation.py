@@ -53,7 +53,13 @@ def test_n_is_chosen_on_held_out_training_rows_never_on_test_rows(tmp_path, monk
     assert set(cv) == {"0", "1"}
     best = max(cv, key=lambda n: (cv[n], -int(n)))
     assert m["table_neighbours"] == int(best)
-    assert m["table_4_1"]["proposed"] == m["fig_4_6"][best]["svm_crf"]
+    proposed = dict(m["table_4_1"]["proposed"])
+    missed = proposed.pop("missed")
+    assert proposed == m["fig_4_6"][best]["svm_crf"]
+    # every miss listed, with where it was
+    assert len(missed) == proposed["fruits"] - proposed["hits"]
+    assert all(0 <= x["frame"] < proposed["frames"] and x["predicted_fraction"] < 0.5
+               for x in missed)
     # two full fits (one per N), then 2 folds per N; each fold predicts only its held-out rows
     train_ids = {id(f.rgb) for f in seen_train}
     row_of = {id(f.rgb): f.row for f in seen_train}

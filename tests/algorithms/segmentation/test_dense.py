@@ -149,6 +149,17 @@ def test_scores_define_hits_misses_and_false_alarms():
     assert (s.fruits, s.hits) == (2, 1) and s.hit_rate == 0.5 and s.miss_rate == 0.5
     assert s.false_alarm_rate == pytest.approx(0.01)
     assert s.pixel_accuracy == pytest.approx(1 - 10 / 100)
+    (miss,) = s.misses                        # the unpredicted square, inside the frame
+    assert (miss.frame, miss.visible_px, miss.predicted_fraction, miss.at_edge) == \
+        (0, 9, 0.0, False)
+    # a fruit cut by the frame's edge, a third predicted: missed, and flagged as cut
+    t2 = np.zeros((10, 10), bool)
+    t2[3:6, 7:10] = True
+    p2 = np.zeros_like(t2)
+    p2[3, 7:10] = True
+    s2 = score_frames([p, p2], [t, t2], min_fruit_px=1)
+    assert [(m.frame, m.at_edge) for m in s2.misses] == [(0, False), (1, True)]
+    assert s2.misses[1].predicted_fraction == pytest.approx(1 / 3)
     with pytest.raises(ValidationError, match="predicted"):
         score_frames([p], [])
 
