@@ -9,7 +9,9 @@ then counts the images of ``--sets`` with C's colour filters, range filter and b
 (a) the segmenter's mask (method C itself), (b) the true fruit mask at 720 x 480, (c) the
 quick-shift superpixels labelled by the majority of their true pixels (the best any
 superpixel classifier could do), each with the calibrated Cb threshold and with the Cb filter
-off. Prints count F1 and % fruit predicted per set and source.
+off. Prints count F1 and % fruit predicted per set and source, and (``pixels``) the fruit-pixel
+precision and recall at 720 x 480 of the segmenter's stages: the SVM alone, with the CRF, and
+after C's colour filters, and the share of true fruit pixels the colour filters keep.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 
 from algorithms.counting.evaluation import set_statistics
-from algorithms.counting.method_c import count_method_c
+from algorithms.counting.method_c import colour_filter, count_method_c
 from algorithms.segmentation.dense import majority_labels
 from scenarios.mango_counting import MangoCountingConfig, _evaluate, calibrate, train_models
 from sim.mango import MANGO_CLASSES, image_set
@@ -46,6 +48,7 @@ def main() -> None:
     for name in a.sets:
         images = calibration if name == "calibration" else image_set(name, a.seed)
         masks: dict[str, list] = {"segmenter": [], "truth": [], "superpixel_oracle": []}
+        px = np.zeros((4, 3))  # per stage: true positives, predicted, truth pixels
         for im in images:
             small = cv2.resize(im.rgb, size, interpolation=cv2.INTER_AREA)
             truth = cv2.resize((im.classes == fruit).astype(np.uint8), size,
@@ -56,6 +59,9 @@ def main() -> None:
             masks["truth"].append(truth)
             masks["superpixel_oracle"].append(
                 majority_labels(labels, truth, int(labels.max()) + 1)[labels])
+            colour = colour_filter(small, pc)
+            for k, pred in enumerate((seg.svm_mask, seg.mask, seg.mask & colour, colour)):
+                px[k] += ((pred & truth).sum(), pred.sum(), truth.sum())
         res: dict = {}
         for source, ms in masks.items():
             for label, params in (("calibrated", pc), ("no_cb_filter", replace(pc, cb_max=255.0))):
@@ -64,6 +70,10 @@ def main() -> None:
                 st = set_statistics(rows)
                 res[f"{source}.{label}"] = {"f1": round(st["f1"], 3),
                                             "fruit_predicted": round(st["fruit_predicted"], 3)}
+        res["pixels"] = {stage: {"precision": round(float(tp / max(n, 1)), 3),
+                                 "recall": round(float(tp / max(t, 1)), 3)}
+                         for stage, (tp, n, t) in zip(("svm", "svm_crf", "svm_crf_colour",
+                                                       "colour_filter_alone"), px)}
         out["sets"][name] = res
     emit(out, a.out)
 
