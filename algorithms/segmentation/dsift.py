@@ -217,14 +217,19 @@ def grid_centres(height: int, width: int, params: DenseSiftParams = DenseSiftPar
     (Hg * Wg, 2) float32 ndarray
         ``(x, y)`` in the row-major order of :meth:`DenseSift.flat`.
     """
-    b, step = params.bin_size, params.step
-    support = NUM_SPATIAL_BINS * b
+    support = NUM_SPATIAL_BINS * params.bin_size
     if height < support or width < support:
         raise ValidationError(f"image: expected at least {support}x{support} pixels for bin "
-                              f"size {b}, got {height}x{width}")
-    c0 = 2.0 * b - 0.5
-    return _centres((height - support) // step + 1, (width - support) // step + 1, c0, c0,
-                    int(step))
+                              f"size {params.bin_size}, got {height}x{width}")
+    hg, wg, c0 = _grid(height, width, params)
+    return _centres(hg, wg, c0, c0, params.step)
+
+
+def _grid(height: int, width: int, params: DenseSiftParams) -> tuple[int, int, float]:
+    """Rows and columns of the descriptor grid and the first centre (module docstring)."""
+    support = NUM_SPATIAL_BINS * params.bin_size
+    return ((height - support) // params.step + 1, (width - support) // params.step + 1,
+            2.0 * params.bin_size - 0.5)
 
 
 def dense_sift(image: NDArray, params: DenseSiftParams = DenseSiftParams()) -> DenseSift:
@@ -264,11 +269,8 @@ def dense_sift(image: NDArray, params: DenseSiftParams = DenseSiftParams()) -> D
     >>> d.descriptors.shape, d.x0
     ((8, 10, 128), 5.5)
     """
-    b, step = params.bin_size, params.step
-    support = NUM_SPATIAL_BINS * b
-    gray = _gray_float32(image, support)
-    h, w = gray.shape
-    hg, wg = (h - support) // step + 1, (w - support) // step + 1
+    gray = _gray_float32(image, NUM_SPATIAL_BINS * params.bin_size)
+    hg, wg, c0 = _grid(*gray.shape, params)
 
     planes = _orientation_planes(gray, params.resolved_sigma)
     out = np.empty((hg, wg, DESCRIPTOR_SIZE), np.float32)
@@ -276,8 +278,7 @@ def dense_sift(image: NDArray, params: DenseSiftParams = DenseSiftParams()) -> D
         _pool_fast(planes, out, params)
     else:
         _pool_gaussian(planes, out, params)
-    c0 = 2.0 * b - 0.5
-    return DenseSift(descriptors=out, x0=c0, y0=c0, step=int(step))
+    return DenseSift(descriptors=out, x0=c0, y0=c0, step=int(params.step))
 
 
 # --------------------------------------------------------------------------------------------
