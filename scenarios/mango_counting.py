@@ -288,10 +288,10 @@ def calibrate(method: str, images: list, models: dict, config: MangoCountingConf
                 b.params = params
                 # the KNN map depends on these two parameters only; the grid varies the
                 # later stages, so each image's map is computed once
-                key = (i, params.smoothness_window_px, params.k_neighbours)
-                if key not in fractions:
-                    fractions[key] = b.fruit_fraction(im.rgb, im.scale)
-                res = b.count(im.rgb, im.scale, fraction=fractions[key])
+                cached = (i, params.smoothness_window_px, params.k_neighbours)
+                if cached not in fractions:
+                    fractions[cached] = b.fruit_fraction(im.rgb, im.scale)
+                res = b.count(im.rgb, im.scale, fraction=fractions[cached])
             rows.append(_evaluate(im, res, config)[0])
         return calibration_score(rows, config.count_bias_weight, config.count_tolerance)
 
