@@ -136,7 +136,10 @@ def _frames(config: FieldSegmentationConfig, world: object, rows: list[int], ctx
 def _scores(s: SegmentationScores) -> dict:
     return {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
             "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate, "iou": s.iou,
-            "fruits": s.fruits, "hits": s.hits, "frames": s.frames}
+            "fruits": s.fruits, "hits": s.hits, "frames": s.frames,
+            "edge_fruits": s.edge_fruits, "edge_hits": s.edge_hits,
+            "interior_fruits": s.fruits - s.edge_fruits,
+            "interior_hits": s.hits - s.edge_hits, "interior_hit_rate": s.interior_hit_rate}
 
 
 def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
@@ -272,7 +275,14 @@ def _report_target(target: str, fig46: dict, table: dict, chosen: int, cv: dict
         lines.append(f"| {m} | {_pct(s['pixel_accuracy'])} | {_pct(s['hit_rate'])} | "
                      f"{_pct(s['miss_rate'])} | {100 * s['false_alarm_rate']:.3f} % |")
     lines += ["| dissertation, proposed | 97.657 % | 96.67 % | 3.22 % | 0.645 % |",
-              "| dissertation, Moonrinta et al. | 84.94 % | 90 % | 10 % | 0.887 % |", ""]
+              "| dissertation, Moonrinta et al. | 84.94 % | 90 % | 10 % | 0.887 % |", "",
+              "Hits apart for fruit wholly inside the frame and fruit cut by the frame's edge "
+              "(a visible pixel on its border); the hits above count both.", "",
+              "| method | hits, inside the frame | hits, cut by the edge |", "|---|---|---|"]
+    for m, s in table.items():
+        lines.append(f"| {m} | {s['interior_hits']}/{s['interior_fruits']} "
+                     f"({_pct(s['interior_hit_rate'])}) | {s['edge_hits']}/{s['edge_fruits']} |")
+    lines.append("")
     missed = table["proposed"].get("missed", [])
     if missed:
         cut = sum(m["at_edge"] for m in missed)

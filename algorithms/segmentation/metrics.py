@@ -5,6 +5,9 @@
   instance maps are given, as a simulator knows them, else each 8-connected region of the truth
   mask), with at least ``min_fruit_px`` visible pixels, is hit when at least ``hit_fraction``
   of them are predicted fruit, missed otherwise; rates are over all fruits of all frames;
+  fruits with a visible pixel on the frame's border (cut by the frame) are also counted apart,
+  as ``edge_fruits`` and ``edge_hits``, so that hits inside the frame can be told from hits on
+  slivers the frame cuts;
 - false alarms (per frame): predicted fruit pixels outside the truth fruit mask, as a fraction
   of the frame's pixels, averaged over frames.
 """
@@ -49,7 +52,11 @@ class Miss:
 
 @dataclass(frozen=True)
 class SegmentationScores:
-    """Table 4.1's columns over a set of frames (fractions in [0, 1]), and each miss."""
+    """Table 4.1's columns over a set of frames (fractions in [0, 1]), and each miss.
+
+    ``edge_fruits`` and ``edge_hits`` are the part of ``fruits`` and ``hits`` cut by the frame
+    (a visible pixel on its border); the rest lie wholly inside it.
+    """
 
     pixel_accuracy: float
     hit_rate: float
@@ -60,6 +67,14 @@ class SegmentationScores:
     frames: int
     iou: float
     misses: tuple[Miss, ...] = ()
+    edge_fruits: int = 0
+    edge_hits: int = 0
+
+    @property
+    def interior_hit_rate(self) -> float:
+        """Hits over fruits wholly inside the frame (NaN when there are none)."""
+        n = self.fruits - self.edge_fruits
+        return (self.hits - self.edge_hits) / n if n else float("nan")
 
 
 def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
@@ -75,7 +90,7 @@ def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
                               f"{len(predicted)} and {len(truth)}")
     if instances is not None and len(instances) != len(truth):
         raise ValidationError(f"instances: expected {len(truth)} maps, got {len(instances)}")
-    correct = total = fruits = hits = 0
+    correct = total = fruits = hits = edge_fruits = edge_hits = 0
     fa, inter, union = [], 0, 0
     misses: list[Miss] = []
     for i, (p, t) in enumerate(zip(predicted, truth)):
@@ -98,13 +113,15 @@ def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
             covered = np.bincount(inv, p[t].astype(np.float64), minlength=len(uniq))
             keep = (size >= min_fruit_px) & (uniq >= 0)
             hit = covered / size >= hit_fraction
+            at_edge = np.isin(uniq, np.concatenate([ids[0], ids[-1], ids[:, 0], ids[:, -1]]))
             fruits += int(keep.sum())
             hits += int((hit & keep).sum())
-            edge = set(np.concatenate([ids[0], ids[-1], ids[:, 0], ids[:, -1]]).tolist())
+            edge_fruits += int((keep & at_edge).sum())
+            edge_hits += int((keep & hit & at_edge).sum())
             missed = keep & ~hit
-            misses += [Miss(i, int(u), int(n), float(c / n), int(u) in edge)
-                       for u, n, c in zip(uniq[missed], size[missed], covered[missed])]
+            misses += [Miss(i, int(u), int(n), float(c / n), bool(e)) for u, n, c, e in
+                       zip(uniq[missed], size[missed], covered[missed], at_edge[missed])]
     return SegmentationScores(correct / total, hits / fruits if fruits else float("nan"),
                               1 - hits / fruits if fruits else float("nan"), float(np.mean(fa)),
                               fruits, hits, len(truth), inter / union if union else 1.0,
-                              tuple(misses))
+                              tuple(misses), edge_fruits, edge_hits)

@@ -3,8 +3,10 @@ description: >
   Table 4.1's fruit rows (field-mature-rows, crown not part of the fruit) on eight simulated
   fields, seeds 1-8: how pixel accuracy, hits and false alarms of the proposed method and the
   sparse-keypoint baseline vary with the field, and the detection rates pooled over all fields'
-  fruit (Table 4.1's methods and Fig. 4.6's N with the CRF). About 2.5 min per seed alone on 2
-  cores; a run holds about 2 GB, so --workers 2 fits (about 12 min).
+  fruit (Table 4.1's methods, the proposed method's and the sparse keypoints' hits apart for
+  fruit wholly inside the frame and fruit cut by its edge, and Fig. 4.6's N with the CRF).
+  About 2.5 min per seed alone on 2 cores; a run holds about 2 GB, so --workers 2 fits (about
+  12 min).
 scenarios: [field-mature-rows]
 seeds: {start: 1, count: 8}
 set: {targets: [fruit]}
@@ -26,6 +28,15 @@ totals:
      denominator: targets.fruit.table_4_1.proposed.fruits, label: "hits, proposed (N = 2, CRF)"}
   - {numerator: targets.fruit.table_4_1.sparse_keypoints.hits,
      denominator: targets.fruit.table_4_1.sparse_keypoints.fruits, label: "hits, sparse keypoints"}
+  - {numerator: targets.fruit.table_4_1.proposed.interior_hits,
+     denominator: targets.fruit.table_4_1.proposed.interior_fruits,
+     label: "hits inside the frame, proposed (N = 2, CRF)"}
+  - {numerator: targets.fruit.table_4_1.proposed.edge_hits,
+     denominator: targets.fruit.table_4_1.proposed.edge_fruits,
+     label: "hits cut by the frame edge, proposed (N = 2, CRF)"}
+  - {numerator: targets.fruit.table_4_1.sparse_keypoints.interior_hits,
+     denominator: targets.fruit.table_4_1.sparse_keypoints.interior_fruits,
+     label: "hits inside the frame, sparse keypoints"}
   - {numerator: targets.fruit.table_4_1.colour.hits,
      denominator: targets.fruit.table_4_1.colour.fruits, label: "hits, colour"}
   - {numerator: targets.fruit.fig_4_6.0.svm_crf.hits,

@@ -60,6 +60,12 @@ def test_n_is_chosen_on_held_out_training_rows_never_on_test_rows(tmp_path, monk
     assert len(missed) == proposed["fruits"] - proposed["hits"]
     assert all(0 <= x["frame"] < proposed["frames"] and x["predicted_fraction"] < 0.5
                for x in missed)
+    # hits apart inside the frame and on fruit the frame cuts, adding up to the whole
+    assert proposed["interior_fruits"] + proposed["edge_fruits"] == proposed["fruits"]
+    assert proposed["interior_hits"] + proposed["edge_hits"] == proposed["hits"]
+    assert proposed["edge_fruits"] - proposed["edge_hits"] == sum(x["at_edge"] for x in missed)
+    assert "| proposed | " + f"{proposed['interior_hits']}/{proposed['interior_fruits']}" in \
+        (folder / "report.md").read_text()
     # two full fits (one per N), then 2 folds per N; each fold predicts only its held-out rows
     train_ids = {id(f.rgb) for f in seen_train}
     row_of = {id(f.rgb): f.row for f in seen_train}

@@ -160,6 +160,13 @@ def test_scores_define_hits_misses_and_false_alarms():
     s2 = score_frames([p, p2], [t, t2], min_fruit_px=1)
     assert [(m.frame, m.at_edge) for m in s2.misses] == [(0, False), (1, True)]
     assert s2.misses[1].predicted_fraction == pytest.approx(1 / 3)
+    # counted apart: of 3 fruits one is cut by the edge (missed); 1 of 2 inside is hit
+    assert (s2.fruits, s2.hits, s2.edge_fruits, s2.edge_hits) == (3, 1, 1, 0)
+    assert s2.interior_hit_rate == 0.5
+    p2[4, 7:10] = True                        # now two thirds predicted: a hit at the edge
+    s3 = score_frames([p2], [t2], min_fruit_px=1)
+    assert (s3.fruits, s3.hits, s3.edge_fruits, s3.edge_hits) == (1, 1, 1, 1)
+    assert s3.interior_hit_rate != s3.interior_hit_rate  # no fruit inside the frame: NaN
     with pytest.raises(ValidationError, match="predicted"):
         score_frames([p], [])
 
