@@ -138,8 +138,8 @@ def _scores(s: SegmentationScores) -> dict:
             "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate, "iou": s.iou,
             "fruits": s.fruits, "hits": s.hits, "frames": s.frames,
             "edge_fruits": s.edge_fruits, "edge_hits": s.edge_hits,
-            "interior_fruits": s.fruits - s.edge_fruits,
-            "interior_hits": s.hits - s.edge_hits, "interior_hit_rate": s.interior_hit_rate}
+            "interior_fruits": s.interior_fruits, "interior_hits": s.interior_hits,
+            "interior_hit_rate": s.interior_hit_rate}
 
 
 def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:

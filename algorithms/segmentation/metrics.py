@@ -71,10 +71,20 @@ class SegmentationScores:
     edge_hits: int = 0
 
     @property
+    def interior_fruits(self) -> int:
+        """Fruits wholly inside the frame."""
+        return self.fruits - self.edge_fruits
+
+    @property
+    def interior_hits(self) -> int:
+        """Hits on fruits wholly inside the frame."""
+        return self.hits - self.edge_hits
+
+    @property
     def interior_hit_rate(self) -> float:
         """Hits over fruits wholly inside the frame (NaN when there are none)."""
-        n = self.fruits - self.edge_fruits
-        return (self.hits - self.edge_hits) / n if n else float("nan")
+        n = self.interior_fruits
+        return self.interior_hits / n if n else float("nan")
 
 
 def score_frames(predicted: Sequence[NDArray], truth: Sequence[NDArray], *,
