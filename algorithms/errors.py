@@ -19,4 +19,17 @@ class ValidationError(TestbedError, ValueError):
 
 
 class EstimationFailure(TestbedError):
-    """An estimator was asked to return a result it could not compute."""
+    """A result could not be computed from the data.
+
+    Estimators do not raise it: they return a falsy :class:`~algorithms.results.FitFailure`.
+    It is left to the helpers whose result has no room for one; each says why it raises.
+    """
+
+
+class MissingDependencyError(TestbedError, ImportError):
+    """An optional package (an extra of the install) is needed and not installed.
+
+    Raised by :func:`algorithms.optional.require`; the message names the package, what needs it
+    and the ``pip install`` line of the extra that provides it. An ``ImportError`` too, so code
+    that falls back when an import fails keeps working.
+    """

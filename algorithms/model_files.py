@@ -31,7 +31,9 @@ def save_npz_model(path: str | os.PathLike[str], header: Mapping,
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".part.npz", dir=path.parent)
     os.close(fd)
     try:
-        np.savez_compressed(tmp, header=np.array(json.dumps(dict(header))), **arrays)
+        # mypy matches **arrays against savez_compressed's allow_pickle: bool; keys are names
+        np.savez_compressed(tmp, header=np.array(json.dumps(dict(header))),
+                            **arrays)  # type: ignore[arg-type]
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

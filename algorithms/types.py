@@ -12,12 +12,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from algorithms.checks import check_array
 from algorithms.errors import ValidationError
+from algorithms.geometry import (
+    QUATERNION_NORM_TOL,
+    matrix_from_quaternion_wxyz,
+    quaternion_wxyz_from_matrix,
+)
 
 __all__ = [
     "BoundingBox",
@@ -28,42 +34,15 @@ __all__ = [
     "Pose",
     "RGBDFrame",
     "Trajectory",
-    "euler_zyx_from_matrix",
-    "matrix_from_euler_zyx",
-    "matrix_from_quaternion_wxyz",
     "navdata_array",
-    "quaternion_wxyz_from_matrix",
 ]
 
 _ROTATION_TOL = 1e-6
-_QUATERNION_NORM_TOL = 1e-3
 
 
 # --------------------------------------------------------------------------------------------
 # validation helpers
 # --------------------------------------------------------------------------------------------
-
-
-def _array(
-    name: str, value: ArrayLike, shape: tuple[int | None, ...], dtype: Any = np.float64
-) -> NDArray:
-    """``value`` as a read-only array of ``shape`` (``None``: any size), or raise naming it."""
-    try:
-        arr = np.array(value, dtype=dtype, copy=True)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name}: expected a numeric array of shape {_fmt(shape)}, "
-                              f"got {type(value).__name__} ({exc})") from None
-    if arr.ndim != len(shape) or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
-        raise ValidationError(f"{name}: expected shape {_fmt(shape)}, got {arr.shape}")
-    if np.issubdtype(arr.dtype, np.floating) and not np.all(np.isfinite(arr)):
-        raise ValidationError(f"{name}: contains NaN or infinite values")
-    arr.flags.writeable = False
-    return arr
-
-
-def _fmt(shape: tuple[int | None, ...]) -> str:
-    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ("," if len(shape) == 1
-                                                                          else "") + ")"
 
 
 def _finite(name: str, value: Any, *, positive: bool = False, nonnegative: bool = False) -> float:
@@ -96,79 +75,6 @@ def _image(name: str, value: Any, *, channels: int | None, dtype: Any) -> NDArra
     if value.shape[0] == 0 or value.shape[1] == 0:
         raise ValidationError(f"{name}: image is empty, shape {value.shape}")
     return value
-
-
-# --------------------------------------------------------------------------------------------
-# rotations
-# --------------------------------------------------------------------------------------------
-
-
-def matrix_from_quaternion_wxyz(q_wxyz: ArrayLike) -> NDArray[np.float64]:
-    """Rotation matrix of a unit quaternion.
-
-    Parameters
-    ----------
-    q_wxyz : (4,) array_like
-        Hamilton quaternion, scalar first. Its norm must be within 1e-3 of one; it is normalised.
-
-    Returns
-    -------
-    (3, 3) float64 ndarray
-    """
-    q = _array("q_wxyz", q_wxyz, (4,))
-    n = float(np.linalg.norm(q))
-    if abs(n - 1.0) > _QUATERNION_NORM_TOL:
-        raise ValidationError(f"q_wxyz: expected a unit quaternion, got norm {n:.6g}")
-    w, x, y, z = q / n
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def quaternion_wxyz_from_matrix(rotation: ArrayLike) -> NDArray[np.float64]:
-    """Unit quaternion (scalar first, ``w >= 0``) of a rotation matrix (Shepperd's method)."""
-    r = _array("rotation", rotation, (3, 3))
-    trace = np.trace(r)
-    candidates = np.array([trace, r[0, 0], r[1, 1], r[2, 2]])
-    k = int(np.argmax(candidates))
-    if k == 0:
-        s = math.sqrt(1.0 + trace) * 2
-        q = np.array([0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s,
-                      (r[1, 0] - r[0, 1]) / s])
-    elif k == 1:
-        s = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2
-        q = np.array([(r[2, 1] - r[1, 2]) / s, 0.25 * s, (r[0, 1] + r[1, 0]) / s,
-                      (r[0, 2] + r[2, 0]) / s])
-    elif k == 2:
-        s = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2
-        q = np.array([(r[0, 2] - r[2, 0]) / s, (r[0, 1] + r[1, 0]) / s, 0.25 * s,
-                      (r[1, 2] + r[2, 1]) / s])
-    else:
-        s = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2
-        q = np.array([(r[1, 0] - r[0, 1]) / s, (r[0, 2] + r[2, 0]) / s,
-                      (r[1, 2] + r[2, 1]) / s, 0.25 * s])
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
-
-
-def matrix_from_euler_zyx(roll: float, pitch: float, yaw: float) -> NDArray[np.float64]:
-    """``Rz(yaw) Ry(pitch) Rx(roll)``: world_from_body for ZYX Euler angles (radians)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr]])
-
-
-def euler_zyx_from_matrix(r: NDArray[np.float64]) -> tuple[float, float, float]:
-    """``(roll, pitch, yaw)`` of ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    pitch = math.asin(max(-1.0, min(1.0, -float(r[2, 0]))))
-    return float(math.atan2(r[2, 1], r[2, 2])), pitch, float(math.atan2(r[1, 0], r[0, 0]))
 
 
 def _check_rotation(name: str, r: NDArray) -> None:
@@ -207,10 +113,11 @@ class Pose:
     translation: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        r = _array("Pose.rotation", self.rotation, (3, 3))
+        r = check_array("Pose.rotation", self.rotation, (3, 3))
         _check_rotation("Pose.rotation", r)
         object.__setattr__(self, "rotation", r)
-        object.__setattr__(self, "translation", _array("Pose.translation", self.translation, (3,)))
+        object.__setattr__(self, "translation",
+                           check_array("Pose.translation", self.translation, (3,)))
 
     @classmethod
     def identity(cls) -> Pose:
@@ -220,7 +127,7 @@ class Pose:
     @classmethod
     def from_matrix(cls, matrix: ArrayLike) -> Pose:
         """Build from a (4, 4) homogeneous matrix whose last row is ``0 0 0 1``."""
-        m = _array("Pose matrix", matrix, (4, 4))
+        m = check_array("Pose matrix", matrix, (4, 4))
         if not np.allclose(m[3], [0, 0, 0, 1], atol=1e-9):
             raise ValidationError(f"Pose matrix: last row must be [0, 0, 0, 1], got {m[3]}")
         return cls(m[:3, :3], m[:3, 3])
@@ -228,7 +135,8 @@ class Pose:
     @classmethod
     def from_quaternion_wxyz(cls, q_wxyz: ArrayLike, translation: ArrayLike) -> Pose:
         """Build from a scalar-first unit quaternion and a translation in metres."""
-        return cls(matrix_from_quaternion_wxyz(q_wxyz), translation)
+        # __post_init__ turns any (3,) array_like into the float64 field (or raises naming it)
+        return cls(matrix_from_quaternion_wxyz(q_wxyz), cast("NDArray[np.float64]", translation))
 
     @property
     def matrix(self) -> NDArray[np.float64]:
@@ -498,7 +406,7 @@ class NavdataSample:
     @classmethod
     def from_array(cls, values: ArrayLike) -> NavdataSample:
         """Inverse of :meth:`as_array`."""
-        v = _array("NavdataSample values", values, (8,))
+        v = check_array("NavdataSample values", values, (8,))
         return cls(*map(float, v))
 
 
@@ -587,13 +495,13 @@ class Ellipsoid:
     rotation: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "center", _array("Ellipsoid.center", self.center, (3,)))
-        axes = _array("Ellipsoid.semi_axes", self.semi_axes, (3,))
+        object.__setattr__(self, "center", check_array("Ellipsoid.center", self.center, (3,)))
+        axes = check_array("Ellipsoid.semi_axes", self.semi_axes, (3,))
         if np.any(axes <= 0):
             raise ValidationError(f"Ellipsoid.semi_axes: expected three positive lengths, "
                                   f"got {axes.tolist()}")
         object.__setattr__(self, "semi_axes", axes)
-        r = _array("Ellipsoid.rotation", self.rotation, (3, 3))
+        r = check_array("Ellipsoid.rotation", self.rotation, (3, 3))
         _check_rotation("Ellipsoid.rotation", r)
         object.__setattr__(self, "rotation", r)
 
@@ -622,7 +530,7 @@ class Ellipsoid:
         ValidationError
             If the quadric is not a real ellipsoid.
         """
-        q = _array("quadric", quadric, (4, 4))
+        q = check_array("quadric", quadric, (4, 4))
         q = 0.5 * (q + q.T)
         a, b = q[:3, :3], q[:3, 3]
         try:
@@ -730,16 +638,16 @@ class Trajectory:
     orientations_wxyz: NDArray[np.float64]
 
     def __post_init__(self) -> None:
-        t = _array("Trajectory.t_s", self.t_s, (None,))
+        t = check_array("Trajectory.t_s", self.t_s, (None,))
         n = t.shape[0]
-        p = _array("Trajectory.positions_m", self.positions_m, (n, 3))
-        q = _array("Trajectory.orientations_wxyz", self.orientations_wxyz, (n, 4))
+        p = check_array("Trajectory.positions_m", self.positions_m, (n, 3))
+        q = check_array("Trajectory.orientations_wxyz", self.orientations_wxyz, (n, 4))
         if n > 1 and np.any(np.diff(t) <= 0):
             i = int(np.argmax(np.diff(t) <= 0))
             raise ValidationError(f"Trajectory.t_s: expected strictly increasing time stamps, "
                                   f"got {t[i]!r} then {t[i + 1]!r} at index {i + 1}")
         norms = np.linalg.norm(q, axis=1)
-        if n and np.max(np.abs(norms - 1)) > _QUATERNION_NORM_TOL:
+        if n and np.max(np.abs(norms - 1)) > QUATERNION_NORM_TOL:
             i = int(np.argmax(np.abs(norms - 1)))
             raise ValidationError(f"Trajectory.orientations_wxyz: row {i} is not a unit "
                                   f"quaternion (norm {norms[i]:.6g})")

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from algorithms.errors import ValidationError
+from algorithms.geometry import matrix_from_quaternion_wxyz
 from algorithms.types import (
     BoundingBox,
     CameraIntrinsics,
@@ -14,9 +15,7 @@ from algorithms.types import (
     Pose,
     RGBDFrame,
     Trajectory,
-    matrix_from_quaternion_wxyz,
     navdata_array,
-    quaternion_wxyz_from_matrix,
 )
 
 
@@ -39,19 +38,6 @@ def test_pose_compose_inverse_properties():
         np.testing.assert_allclose(Pose.from_matrix(a.matrix).matrix, a.matrix)
 
 
-def test_quaternion_round_trip_and_sign():
-    rng = np.random.default_rng(7)
-    for _ in range(200):
-        q = rng.normal(size=4)
-        q /= np.linalg.norm(q)
-        q = q if q[0] >= 0 else -q
-        np.testing.assert_allclose(quaternion_wxyz_from_matrix(matrix_from_quaternion_wxyz(q)), q,
-                                   atol=1e-12)
-    # 90 deg about z
-    r = matrix_from_quaternion_wxyz([math.cos(math.pi / 4), 0, 0, math.sin(math.pi / 4)])
-    np.testing.assert_allclose(r @ [1, 0, 0], [0, 1, 0], atol=1e-12)
-
-
 @pytest.mark.parametrize("rotation, translation, match", [
     (np.eye(3), [0, np.nan, 0], "Pose.translation: contains NaN"),
     (np.eye(3), [0, 0], r"Pose.translation: expected shape \(3,\), got \(2,\)"),
@@ -71,11 +57,6 @@ def test_pose_is_immutable_and_copies_input():
     assert p.rotation[0, 0] == 1
     with pytest.raises(ValueError):
         p.rotation[0, 0] = 2
-
-
-def test_quaternion_must_be_unit():
-    with pytest.raises(ValidationError, match="unit quaternion"):
-        matrix_from_quaternion_wxyz([1, 1, 0, 0])
 
 
 # ----------------------------------------------------------------------------- intrinsics
