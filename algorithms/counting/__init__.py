@@ -113,7 +113,7 @@ def check_mask(name: str, mask: object, shape: tuple[int, int]) -> NDArray[np.bo
 def check_scale(scale: object) -> float:
     """``scale`` as a positive finite float, else raise naming it."""
     try:
-        s = float(scale)  # type: ignore[arg-type]
+        s = float(scale)  # type: ignore[arg-type]  # any object: float() says if it is a number
     except (TypeError, ValueError):
         raise ValidationError(f"scale: expected a positive number (image width / "
                               f"{NATIVE_WIDTH_PX}), got {scale!r}") from None

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.counting import FruitDetection
+from algorithms.cvtypes import f32, i32, u8
 
 __all__ = ["disk", "ellipse_from_points", "hessian_magnitude", "label_blobs", "local_mean",
            "local_variance", "odd_window", "region_detections", "ycbcr"]
@@ -25,7 +26,7 @@ def odd_window(length_native_px: float, scale: float, minimum: int = 1) -> int:
 def disk(radius_px: float) -> NDArray[np.uint8]:
     """Elliptical (disk) structuring element of the given radius (at least 1 x 1)."""
     r = max(int(round(radius_px)), 0)
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    return u8(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
 
 
 def local_mean(image: NDArray, size_hw: tuple[int, int]) -> NDArray[np.float32]:
@@ -44,9 +45,9 @@ def local_mean(image: NDArray, size_hw: tuple[int, int]) -> NDArray[np.float32]:
     """
     img = np.asarray(image, np.float32)
     k = (max(int(size_hw[1]), 1), max(int(size_hw[0]), 1))  # OpenCV wants (width, height)
-    s = cv2.boxFilter(img, cv2.CV_32F, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
-    n = cv2.boxFilter(np.ones_like(img), cv2.CV_32F, k, normalize=False,
-                      borderType=cv2.BORDER_CONSTANT)
+    s = f32(cv2.boxFilter(img, cv2.CV_32F, k, normalize=False, borderType=cv2.BORDER_CONSTANT))
+    n = f32(cv2.boxFilter(np.ones_like(img), cv2.CV_32F, k, normalize=False,
+                          borderType=cv2.BORDER_CONSTANT))
     return s / n
 
 
@@ -117,10 +118,10 @@ def label_blobs(mask: NDArray[np.bool_], min_area_px: float = 0.0
     keep : list of int
         Labels whose area is greater than ``min_area_px``.
     """
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8,
-                                                           cv2.CV_32S)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8),
+                                                           connectivity=8, ltype=cv2.CV_32S)
     keep = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] > min_area_px]
-    return labels, keep
+    return i32(labels), keep
 
 
 def ellipse_from_points(xs: NDArray, ys: NDArray) -> tuple[float, float, float, float, float]:

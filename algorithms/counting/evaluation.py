@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TypedDict, TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -19,8 +20,8 @@ from numpy.typing import ArrayLike, NDArray
 from algorithms.counting import FruitDetection
 from algorithms.errors import ValidationError
 
-__all__ = ["FN_CAUSES", "FP_CAUSES", "ErrorAttribution", "MatchResult", "attribute_errors",
-           "error_table", "match_detections", "set_statistics"]
+__all__ = ["FN_CAUSES", "FP_CAUSES", "ErrorAttribution", "ErrorTable", "MatchResult",
+           "attribute_errors", "error_table", "match_detections", "set_statistics"]
 
 #: false-negative causes of 5.2.5 / Table 5.5, in the priority order they are assigned
 FN_CAUSES = ("bunch", "illumination", "small_area", "other")
@@ -68,9 +69,14 @@ class MatchResult:
         return {"tp": self.tp, "fp": self.fp, "fn": self.fn}
 
 
+def _are_detections(detections: object) -> TypeGuard[Sequence[FruitDetection]]:
+    """A sequence of FruitDetection records (judged by its first; an empty one counts)."""
+    return isinstance(detections, Sequence) and (len(detections) == 0 or
+                                                 isinstance(detections[0], FruitDetection))
+
+
 def _centres(detections: Sequence[FruitDetection] | ArrayLike) -> NDArray[np.float64]:
-    if isinstance(detections, Sequence) and (len(detections) == 0 or
-                                             isinstance(detections[0], FruitDetection)):
+    if _are_detections(detections):
         return np.array([d.centre_xy for d in detections], np.float64).reshape(-1, 2)
     c = np.asarray(detections, np.float64)
     if c.ndim != 2 or c.shape[1] != 2:
@@ -377,7 +383,15 @@ def attribute_errors(match: MatchResult, detections: Sequence[FruitDetection], *
     return ErrorAttribution(fn_causes, fp_causes, fn_of, fp_of, m)
 
 
-def error_table(attributions: Iterable[ErrorAttribution]) -> dict[str, dict[str, float]]:
+class ErrorTable(TypedDict):
+    """Table 5.5 for a set, as :func:`error_table` returns it."""
+
+    false_negative: dict[str, float]
+    false_positive: dict[str, float]
+    n_true: float
+
+
+def error_table(attributions: Iterable[ErrorAttribution]) -> ErrorTable:
     """Table 5.5 for a set: each cause as a percentage of the set's ground-truth fruit.
 
     Returns

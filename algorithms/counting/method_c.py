@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.counting import CountResult, FruitDetection, check_rgb
+from algorithms.cvtypes import u8
 from algorithms.errors import ValidationError
 from algorithms.segmentation.dense import DenseSegmenter
 
@@ -79,7 +80,7 @@ class MethodCParams:
 def _small(rgb: NDArray[np.uint8], params: MethodCParams) -> NDArray[np.uint8]:
     if rgb.shape[:2] == (params.height, params.width):
         return rgb
-    return cv2.resize(rgb, (params.width, params.height), interpolation=cv2.INTER_AREA)
+    return u8(cv2.resize(rgb, (params.width, params.height), interpolation=cv2.INTER_AREA))
 
 
 def colour_filter(small: NDArray[np.uint8], params: MethodCParams) -> NDArray[np.bool_]:
@@ -100,7 +101,13 @@ def method_c_mask(rgb: NDArray[np.uint8], segmenter: DenseSegmenter | None,
     ``segmenter``, e.g. to try several filter settings on one segmentation.
     """
     small = _small(check_rgb("rgb", rgb), params)
-    seg = segmenter.predict(small).mask if segmentation is None else segmentation
+    if segmentation is not None:
+        seg = segmentation
+    elif segmenter is not None:
+        seg = segmenter.predict(small).mask
+    else:
+        raise ValidationError("segmenter: expected a DenseSegmenter when no segmentation is "
+                              "given, got None")
     colour = colour_filter(small, params)
     mask = seg & colour
     k = np.ones((params.range_size, params.range_size), np.uint8)
@@ -110,7 +117,7 @@ def method_c_mask(rgb: NDArray[np.uint8], segmenter: DenseSegmenter | None,
 
 
 def _blobs(mask: NDArray[np.bool_], min_px: int, to_full: float) -> list[FruitDetection]:
-    n, lab, stats, cent = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+    n, lab, stats, cent = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     out = []
     for i in range(1, n):
         x, y, w, h, area = (int(v) for v in stats[i])
@@ -182,7 +189,9 @@ def calibrate_cb_threshold(images: Sequence[NDArray[np.uint8]],
         raise ValidationError("images/fruit_masks: expected equally many, at least one")
     if segmentation_masks is not None and len(segmentation_masks) != len(images):
         raise ValidationError("segmentation_masks: expected one per image")
-    cbs, blues, truths = [], [], []
+    cbs: list[NDArray[np.float32]] = []
+    blues: list[NDArray[np.bool_]] = []
+    truths: list[NDArray[np.bool_]] = []
     for k, (rgb, m) in enumerate(zip(images, fruit_masks)):
         small = _small(check_rgb("rgb", rgb), params)
         t = cv2.resize(np.asarray(m, np.uint8), (params.width, params.height),
@@ -194,10 +203,12 @@ def calibrate_cb_threshold(images: Sequence[NDArray[np.uint8]],
         blues.append(keep)
         cbs.append(cv2.cvtColor(small, cv2.COLOR_RGB2YCrCb)[..., 2].astype(np.float32))
         truths.append(t)
-    cb, blue, truth = (np.concatenate([a.ravel() for a in x]) for x in (cbs, blues, truths))
+    cb = np.concatenate([a.ravel() for a in cbs])
+    blue_ok = np.concatenate([a.ravel() for a in blues])
+    truth = np.concatenate([a.ravel() for a in truths])
     best, best_f1 = float(candidates[0]), -1.0
     for c in candidates:
-        pred = blue & (cb <= c)
+        pred = blue_ok & (cb <= c)
         tp = float(np.sum(pred & truth))
         f1 = 2 * tp / max(float(pred.sum() + truth.sum()), 1.0)
         if f1 > best_f1:

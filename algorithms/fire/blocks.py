@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.checks import check_rgb
+from algorithms.cvtypes import u8
 from algorithms.types import BoundingBox
 
 __all__ = [
@@ -193,7 +194,7 @@ def gray_world(rgb: NDArray[np.uint8], min_mean: float = 1.0) -> NDArray[np.uint
         return rgb.copy()
     scale = np.where(means >= min_mean, gray / np.maximum(means, 1e-9), 1.0)
     # per-channel scaling with saturation at 255 (cv2.multiply saturates and rounds)
-    return cv2.transform(rgb, np.diag(scale).astype(np.float32))  # saturates at 255
+    return u8(cv2.transform(rgb, np.diag(scale).astype(np.float32)))  # saturates at 255
 
 
 def motion_map(i0: NDArray, i1: NDArray, i2: NDArray, background: NDArray,
@@ -294,8 +295,8 @@ def flame_morphology(mask: NDArray[np.bool_], p: FlameMorphologyParams) -> NDArr
     m = mask.astype(np.uint8)
     if cv2.countNonZero(m) == 0:
         return np.zeros(mask.shape, bool)
-    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _vertical_element(p.close_size))
-    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((p.open_size, p.open_size), np.uint8))
+    m = u8(cv2.morphologyEx(m, cv2.MORPH_CLOSE, _vertical_element(p.close_size)))
+    m = u8(cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((p.open_size, p.open_size), np.uint8)))
     return _remove_small_perimeter(m, p.min_perimeter_px)
 
 
@@ -305,7 +306,7 @@ def smoke_morphology(mask: NDArray[np.bool_], p: SmokeMorphologyParams) -> NDArr
     if cv2.countNonZero(m) == 0:
         return np.zeros(mask.shape, bool)
     k = np.ones((p.size, p.size), np.uint8)
-    m = cv2.erode(cv2.dilate(m, k), k)
+    m = u8(cv2.erode(cv2.dilate(m, k), k))
     return _remove_small_perimeter(m, p.min_perimeter_px)
 
 
@@ -377,7 +378,8 @@ class RegionTracker:
         # label order, hence region ids and ties, those of labelling the whole frame.
         rx, ry, rw, rh = cv2.boundingRect(m8)
         rw, rh, rx, ry = rw + rx % 2, rh + ry % 2, rx - rx % 2, ry - ry % 2
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(m8[ry:ry + rh, rx:rx + rw], 8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m8[ry:ry + rh, rx:rx + rw],
+                                                               connectivity=8)
         # overlaps of this frame's components with the previous regions, in one pass
         prev = None if self._prev_ids is None else self._prev_ids[ry:ry + rh, rx:rx + rw]
         owner_of: dict[int, int] = {}

@@ -15,14 +15,17 @@ frame's pixel coordinates.
 
 from __future__ import annotations
 
+import enum
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import coerce_enum
+from algorithms.cvtypes import u8
 from algorithms.errors import ValidationError
 from algorithms.fire.blocks import (
     FlameColorParams,
@@ -47,9 +50,33 @@ from algorithms.fire.blocks import (
 )
 from algorithms.types import BoundingBox
 
-__all__ = ["FireFrameResult", "FireRegion", "FlameStream", "QuickBlaze", "QuickBlazeParams",
-           "SmokeStream", "anton_detector", "flame_candidates", "mongkol_detector",
-           "smoke_candidates"]
+__all__ = ["FireDetector", "FireFrameResult", "FireKind", "FireRegion", "FlameStream",
+           "QuickBlaze", "QuickBlazeParams", "SmokeStream", "anton_detector", "flame_candidates",
+           "mongkol_detector", "smoke_candidates"]
+
+
+class FireKind(enum.StrEnum):
+    """What a stream detects, and so the kind of region it confirms."""
+
+    #: :class:`FlameStream`'s regions (2.2.6).
+    FLAME = "flame"
+    #: :class:`SmokeStream`'s regions (2.2.7).
+    SMOKE = "smoke"
+
+
+class FireDetector(enum.StrEnum):
+    """Chapter 2's three detectors: both streams (QuickBlaze, Fig. 2.1) or one of them."""
+
+    QUICKBLAZE = "quickblaze"
+    FLAME = "flame"
+    SMOKE = "smoke"
+
+    @property
+    def streams(self) -> tuple[FireKind, ...]:
+        """The streams this detector runs (``QuickBlaze(params, detector.streams)``)."""
+        if self is FireDetector.QUICKBLAZE:
+            return (FireKind.FLAME, FireKind.SMOKE)
+        return (FireKind(self.value),)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -81,7 +108,7 @@ class FireRegion:
     """A confirmed region: its box (input-frame pixels), kind and stream-local id."""
 
     box: BoundingBox
-    kind: Literal["flame", "smoke"]
+    kind: FireKind
     region_id: int
 
 
@@ -123,7 +150,9 @@ def flame_candidates(rgb: NDArray[np.uint8], moving: NDArray[np.bool_], p: Flame
     """
     r, g, b = cv2.split(rgb)
     pre = cv2.bitwise_and(cv2.compare(r, g, cv2.CMP_GE), cv2.compare(g, b, cv2.CMP_GT))
-    pre = cv2.bitwise_and(pre, cv2.compare(r, p.red_threshold, cv2.CMP_GT))
+    # OpenCV's stub lacks compare's scalar overload for src2
+    pre = cv2.bitwise_and(pre, cv2.compare(r, p.red_threshold,  # type: ignore[call-overload]
+                                           cv2.CMP_GT))
     pre = cv2.bitwise_and(pre, np.ascontiguousarray(moving).view(np.uint8))
     out = np.zeros(moving.shape, bool)
     idx = np.flatnonzero(pre)
@@ -161,12 +190,13 @@ class _Stream:
         self.background: NDArray[np.float32] | None = None
         self.confirmed: set[int] = set()
 
-    def _motion(self, i: NDArray[np.float32], threshold: NDArray | float) -> NDArray[np.bool_]:
+    def _motion(self, i: NDArray[np.float32], background: NDArray[np.float32],
+                threshold: NDArray | float) -> NDArray[np.bool_]:
         """Eq. 2.1 against the last two frames (nothing moves before there are two)."""
         if len(self._hist) < 2:
             moving = np.zeros(i.shape, bool)
         else:
-            moving = motion_map(i, self._hist[-1], self._hist[-2], self.background, threshold)
+            moving = motion_map(i, self._hist[-1], self._hist[-2], background, threshold)
         self._hist = (self._hist + [i])[-2:]
         return moving
 
@@ -194,10 +224,10 @@ class FlameStream(_Stream):
         p = self.p
         i = _intensity(rgb) if intensity is None else intensity
         gray = i.astype(np.uint8)
-        if self.background is None:
+        if self.background is None or self.threshold is None:   # both set on the first frame
             self.background = i.copy()
             self.threshold = np.full(i.shape, p.motion.flame_initial_threshold, np.float32)
-        moving = self._motion(i, self.threshold)
+        moving = self._motion(i, self.background, self.threshold)
         self.background, self.threshold = update_flame_background(
             self.background, self.threshold, i, moving, p.motion.alpha)
         cand = flame_morphology(flame_candidates(rgb, moving, p.flame_color),
@@ -255,7 +285,7 @@ class SmokeStream(_Stream):
         i = _intensity(rgb) if intensity is None else intensity
         if self.background is None:
             self.background = i.copy()  # static background: the first frame
-        moving = self._motion(i, p.motion.smoke_threshold)
+        moving = self._motion(i, self.background, p.motion.smoke_threshold)
         cand = smoke_candidates(rgb, self._rgb_prev, moving, p.smoke_color,
                                 p.turbulence.max_color_change)
         self._rgb_prev = rgb
@@ -283,18 +313,20 @@ class QuickBlaze:
     Parameters
     ----------
     params : QuickBlazeParams
-    streams : tuple of {"flame", "smoke"}
-        Both for QuickBlaze; one for the single-stream detectors.
+    streams : sequence of FireKind
+        Both for QuickBlaze; one for the single-stream detectors (``"flame"`` and ``"smoke"``
+        are accepted).
     """
 
     def __init__(self, params: QuickBlazeParams | None = None,
-                 streams: tuple[str, ...] = ("flame", "smoke")) -> None:
+                 streams: Sequence[FireKind | str] = (FireKind.FLAME, FireKind.SMOKE)) -> None:
         self.params = params or QuickBlazeParams()
-        bad = set(streams) - {"flame", "smoke"}
-        if bad or not streams:
-            raise ValidationError(f"streams: expected 'flame' and/or 'smoke', got {streams}")
-        self.flame = FlameStream(self.params) if "flame" in streams else None
-        self.smoke = SmokeStream(self.params) if "smoke" in streams else None
+        kinds = {coerce_enum("QuickBlaze.streams", s, FireKind) for s in streams}
+        if not kinds:
+            raise ValidationError(f"QuickBlaze.streams: expected 'flame' and/or 'smoke', got "
+                                  f"{streams}")
+        self.flame = FlameStream(self.params) if FireKind.FLAME in kinds else None
+        self.smoke = SmokeStream(self.params) if FireKind.SMOKE in kinds else None
         self.frame = 0
         self._size: tuple[int, int] | None = None
 
@@ -313,19 +345,21 @@ class QuickBlaze:
             raise ValidationError(f"frame {self.frame} is {w}x{h}, earlier frames are "
                                   f"{self._size[0]}x{self._size[1]}")
         aw, ah = self.params.analysis_size
-        small = rgb if (w, h) == (aw, ah) else cv2.resize(rgb, (aw, ah),
-                                                          interpolation=cv2.INTER_AREA)
+        small = rgb if (w, h) == (aw, ah) else u8(cv2.resize(rgb, (aw, ah),
+                                                             interpolation=cv2.INTER_AREA))
         if self.params.color_balance:
             small = gray_world(small)
         sx, sy = w / aw, h / ah
         regions: list[FireRegion] = []
         fc = sc = None
         intensity = _intensity(small)
-        for kind, stream in (("flame", self.flame), ("smoke", self.smoke)):
+        streams: tuple[tuple[FireKind, FlameStream | SmokeStream | None], ...]
+        streams = ((FireKind.FLAME, self.flame), (FireKind.SMOKE, self.smoke))
+        for kind, stream in streams:
             if stream is None:
                 continue
             cand, confirmed, live = stream.step(small, self.frame, intensity)
-            if kind == "flame":
+            if kind is FireKind.FLAME:
                 fc = cand
             else:
                 sc = cand
@@ -333,7 +367,7 @@ class QuickBlaze:
                 if r.id in confirmed:
                     b = r.box
                     regions.append(FireRegion(BoundingBox(b.x * sx, b.y * sy, b.w * sx,
-                                                          b.h * sy), kind, r.id))  # type: ignore
+                                                          b.h * sy), kind, r.id))
         self.frame += 1
         return FireFrameResult(bool(regions), regions, fc, sc,
                                1000 * (time.perf_counter() - t0))
@@ -341,9 +375,9 @@ class QuickBlaze:
 
 def mongkol_detector(params: QuickBlazeParams | None = None) -> QuickBlaze:
     """The flame stream alone (the chapter's "Mongkol" method)."""
-    return QuickBlaze(params, ("flame",))
+    return QuickBlaze(params, (FireKind.FLAME,))
 
 
 def anton_detector(params: QuickBlazeParams | None = None) -> QuickBlaze:
     """The smoke stream alone (the chapter's "Anton" method)."""
-    return QuickBlaze(params, ("smoke",))
+    return QuickBlaze(params, (FireKind.SMOKE,))

@@ -33,7 +33,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.errors import ValidationError
-from algorithms.types import BoundingBox, NavdataSample, Pose, matrix_from_euler_zyx
+from algorithms.geometry import matrix_from_euler_zyx
+from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
 
 __all__ = [
     "CameraMount",
@@ -46,7 +47,6 @@ __all__ = [
     "measurement_noise",
     "no_filter_estimate",
     "process_noise",
-    "rotation_zyx",
     "transition",
     "transition_jacobian",
     "undistort_box",
@@ -122,16 +122,12 @@ class CameraMount:
               position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)) -> CameraMount:
         """A forward-looking camera: optical axis along robot x, image x along robot -y."""
         r = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-        return cls(Pose(r, position_m), fx, fy, cx, cy)
+        return cls(Pose(r, np.asarray(position_m, dtype=np.float64)), fx, fy, cx, cy)
 
 
 # --------------------------------------------------------------------------------------------
 # pure functions
 # --------------------------------------------------------------------------------------------
-
-
-#: world_from_robot of the state's angles (``Rz(yaw) Ry(pitch) Rx(roll)``).
-rotation_zyx = matrix_from_euler_zyx
 
 
 def transition(x: NDArray[np.float64], v_robot: tuple[float, float],
@@ -227,7 +223,8 @@ def measure_with_jacobian(x: NDArray[np.float64], mount: CameraMount, params: Jo
     xs = x.tolist()
     rot = _rotations(xs[9], xs[10], xs[11])  # R, dR/droll, dR/dpitch, dR/dyaw
     d0, d1, d2 = xs[0] - xs[6], xs[1] - xs[7], xs[2] - xs[8]
-    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = mount.cam_Rl  # type: ignore
+    # cam_Rl and cam_tl are derived in CameraMount.__post_init__, kept out of its fields
+    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = mount.cam_Rl  # type: ignore[attr-defined]
     t0, t1, t2 = mount.cam_tl  # type: ignore[attr-defined]
     cams = []
     for m in rot:  # C (m^T d): m^T d has components m[0][i] d0 + m[1][i] d1 + m[2][i] d2
@@ -306,7 +303,7 @@ def inverse_measurement(z: NDArray[np.float64], robot: NDArray[np.float64],
     zc = mount.fy * params.target_height_m / h
     xc = (u - mount.cx) * zc / mount.fx
     yc = (v - mount.cy) * zc / mount.fy
-    r = rotation_zyx(robot[3], robot[4], robot[5])
+    r = matrix_from_euler_zyx(robot[3], robot[4], robot[5])
     rc = mount.robot_from_camera
     p = r @ (rc.rotation @ np.array([xc, yc, zc]) + rc.translation) + robot[0:3]
     dzc_dh = -mount.fy * params.target_height_m / (h * h)
@@ -316,7 +313,7 @@ def inverse_measurement(z: NDArray[np.float64], robot: NDArray[np.float64],
     return p, r @ rc.rotation @ dc_dz
 
 
-def undistort_box(box: BoundingBox, intrinsics: object) -> BoundingBox:
+def undistort_box(box: BoundingBox, intrinsics: CameraIntrinsics) -> BoundingBox:
     """The box in the ideal pinhole image of a distorted camera (edge midpoints undistorted).
 
     ``intrinsics`` is a :class:`algorithms.types.CameraIntrinsics`; without distortion the box
@@ -328,9 +325,9 @@ def undistort_box(box: BoundingBox, intrinsics: object) -> BoundingBox:
     x0, y0, x1, y1 = box.xyxy
     cu, cv = box.center
     pts = np.array([[x0, cv], [x1, cv], [cu, y0], [cu, y1]], dtype=np.float64)
-    rays = k.backproject(pts, np.ones(4))  # type: ignore[attr-defined]
-    u = k.fx * rays[:, 0] + k.cx  # type: ignore[attr-defined]
-    v = k.fy * rays[:, 1] + k.cy  # type: ignore[attr-defined]
+    rays = k.backproject(pts, np.ones(4))
+    u = k.fx * rays[:, 0] + k.cx
+    v = k.fy * rays[:, 1] + k.cy
     return BoundingBox.from_xyxy(min(u[0], u[1]), min(v[2], v[3]), max(u[0], u[1]),
                                  max(v[2], v[3]))
 
@@ -453,7 +450,8 @@ class JointEkf:
                 return EkfOutput(t_s, np.full(3, np.nan), False)
             self._initialize(t_s, box)
             return EkfOutput(t_s, self.target_in_robot(), True, False)
-        if t_s > self.t_s:  # type: ignore[operator]
+        assert self.t_s is not None  # set with the state
+        if t_s > self.t_s:
             o = self._odo
             v = (o.vx, o.vy) if o else (0.0, 0.0)
             self._predict(t_s, v, (0.0, 0.0, 0.0, 0.0), o.roll if o else 0.0,
@@ -515,7 +513,7 @@ class JointEkf:
         """The target's position in the robot's body frame (x forward, y left, z up)."""
         if self.x is None:
             return np.full(3, np.nan)
-        r = rotation_zyx(self.x[9], self.x[10], self.x[11])
+        r = matrix_from_euler_zyx(self.x[9], self.x[10], self.x[11])
         return r.T @ (self.x[0:3] - self.x[6:9])
 
 
@@ -536,12 +534,16 @@ class TargetEkf:
         self.t_s: float | None = None
         self.resets = 0
 
-    def _place(self, box: BoundingBox) -> None:
-        """State and covariance from one box (Eqs. 3.18, 3.21), robot taken at the origin."""
+    def _place(self, box: BoundingBox) -> NDArray:
+        """State and covariance from one box (Eqs. 3.18, 3.21), robot taken at the origin.
+
+        Returns the new state.
+        """
         pt, j = inverse_measurement(box_measurement(box), np.zeros(6), self.mount, self.params)
-        self.x = np.r_[pt, 0.0, 0.0, 0.0]
+        x = self.x = np.r_[pt, 0.0, 0.0, 0.0]
         self.P = np.zeros((6, 6))
         self.P[0:6, 0:6] = _initial_target_covariance(box, j, self.params)
+        return x
 
     def _as_joint(self, x6: NDArray) -> NDArray:
         x = np.zeros(N_STATE)
@@ -554,9 +556,9 @@ class TargetEkf:
         if self.x is None:
             if box is None:
                 return EkfOutput(t_s, np.full(3, np.nan), False)
-            self._place(box)
+            x = self._place(box)
             self.t_s = t_s
-            return EkfOutput(t_s, self.x[0:3].copy(), True)
+            return EkfOutput(t_s, x[0:3].copy(), True)
         assert self.P is not None and self.t_s is not None
         dt = t_s - self.t_s
         if dt < 0:

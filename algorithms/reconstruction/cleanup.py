@@ -242,8 +242,9 @@ def choose_k_bic(
             if gains[i] is None:
                 gains[i] = (_split_gain(c, seed, params) if c.shape[0] >= params.min_split_cells
                             else (-math.inf, np.zeros(c.shape[0], dtype=np.int64)))
-        best = max(range(len(clusters)), key=lambda j: gains[j][0])  # type: ignore[index]
-        gain, labels = gains[best]  # type: ignore[misc]
+        ready = [g for g in gains if g is not None]            # the loop above set them all
+        best = max(range(len(clusters)), key=lambda j: ready[j][0])
+        gain, labels = ready[best]
         if not gain > 0:
             break
         parent = clusters.pop(best)

@@ -70,7 +70,25 @@ def masked_points(depth_m: NDArray[np.floating], mask: NDArray[np.bool_],
 
 def mean_depth_m(points_world: NDArray[np.float64], world_from_camera: NDArray[np.float64]
                  ) -> float:
-    """Mean depth of world points seen from a camera (the ``zeta`` reference of Eq. 6.23)."""
+    """Mean depth of world points seen from a camera (the ``zeta`` reference of Eq. 6.23).
+
+    Parameters
+    ----------
+    points_world : (N, 3) float ndarray
+        Metres, world frame.
+    world_from_camera : (4, 4) float ndarray
+
+    Returns
+    -------
+    float
+        Mean camera ``z`` of the points, metres.
+
+    Raises
+    ------
+    EstimationFailure
+        If there are no points. This is a plain statistic, not an estimator, and its result is
+        a float with no room for a failure record; callers pass the cloud a fit succeeded on.
+    """
     pose = np.asarray(world_from_camera, np.float64)
     cam = (np.asarray(points_world) - pose[:3, 3]) @ pose[:3, :3]
     if len(cam) == 0:
@@ -101,7 +119,10 @@ def choose_keyframes(mask_areas: Sequence[int], camera_positions: NDArray[np.flo
     Raises
     ------
     EstimationFailure
-        If no frame, or no second frame far enough away, shows the fruit.
+        If no frame, or no second frame far enough away, shows the fruit. This selection is
+        not an estimator (it picks the inputs of the fits, and its result is a pair of indices
+        to unpack), so it raises rather than returning a
+        :class:`~algorithms.results.FitFailure`; the caller reports the fruit as not fitted.
     """
     areas = np.asarray(mask_areas, dtype=np.int64)
     pos = np.asarray(camera_positions, np.float64)

@@ -6,7 +6,7 @@ Levoy's weighted running average and meshes the zero level set by marching cubes
 does the same on Open3D's tensor :class:`open3d.t.geometry.VoxelBlockGrid` (a hash map of voxel
 blocks, the natural engine here: rgbd-notes.md section 3), with two integration rules:
 
-``weighting="dissertation"``
+``weighting=FusionWeighting.DISSERTATION`` (``"dissertation"``)
     Eqs. 6.10-6.16 as written: each voxel centre of the frame's blocks is moved into the camera
     (Eq. 6.10), projected, and the depth at the nearest pixel gives the observed point on the same
     ray (Eq. 6.11); the signed distance is the *Euclidean* distance between the two along the ray,
@@ -16,7 +16,7 @@ blocks, the natural engine here: rgbd-notes.md section 3), with two integration 
     Eq. 6.13: 1 up to ``delta = voxel / 10`` behind the surface, falling linearly to 0 at ``Phi``
     behind it; voxels further behind are not touched. Distance, weight and colour are updated by
     Eqs. 6.14-6.16. Implemented with numpy on the grid's own attribute arrays.
-``weighting="constant"`` (default)
+``weighting=FusionWeighting.CONSTANT`` (``"constant"``, default)
     Open3D's C++ ``VoxelBlockGrid.integrate``: projective distance (depth minus voxel ``z``), weight
     1 for every voxel up to ``Phi`` behind the surface (Curless and Levoy with constant weights).
 
@@ -39,16 +39,29 @@ vertices): the model-based frames of 6.3.1, which the chapter rendered with Open
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import coerce_enum
 from algorithms.errors import ValidationError
+from algorithms.optional import require
 from algorithms.types import CameraIntrinsics
 
-__all__ = ["FusionParams", "Mesh", "MeshRenderer", "TsdfVolume"]
+__all__ = ["FusionParams", "FusionWeighting", "Mesh", "MeshRenderer", "TsdfVolume"]
+
+
+class FusionWeighting(enum.StrEnum):
+    """How :class:`TsdfVolume` integrates a frame (the module docstring gives both rules)."""
+
+    #: Eqs. 6.10-6.16 as written: ray (Euclidean) signed distance and Eq. 6.13's weight, which
+    #: falls from 1 at ``delta`` behind the surface to 0 at ``Phi``.
+    DISSERTATION = "dissertation"
+    #: Open3D's ``VoxelBlockGrid.integrate``: projective distance, weight 1 up to ``Phi``
+    #: behind the surface (Curless and Levoy with constant weights).
+    CONSTANT = "constant"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -70,7 +83,7 @@ class FusionParams:
         Blocks the hash map reserves at first; it grows when full.
     depth_min_m, depth_max_m : float
         Depths outside this range are ignored (the Carmine 1.09's 0.35-1.4 m, 6.3.1).
-    weighting : {"dissertation", "constant"}
+    weighting : FusionWeighting
         Integration rule (module docstring): Eqs. 6.12-6.13 as written, or Open3D's constant
         weights (default: measured to bias fruit volumes less under depth noise).
     mesh_weight_threshold : float
@@ -85,7 +98,7 @@ class FusionParams:
     initial_blocks: int = 20000
     depth_min_m: float = 0.35
     depth_max_m: float = 1.4
-    weighting: Literal["dissertation", "constant"] = "constant"
+    weighting: FusionWeighting = FusionWeighting.CONSTANT
     mesh_weight_threshold: float = 1.0
 
     def __post_init__(self) -> None:
@@ -103,9 +116,8 @@ class FusionParams:
             raise ValidationError("FusionParams.block_resolution/initial_blocks: expected "
                                   f">= 2 and >= 1, got {self.block_resolution}, "
                                   f"{self.initial_blocks}")
-        if self.weighting not in ("dissertation", "constant"):
-            raise ValidationError(f"FusionParams.weighting: expected 'dissertation' or "
-                                  f"'constant', got {self.weighting!r}")
+        object.__setattr__(self, "weighting",
+                           coerce_enum("FusionParams.weighting", self.weighting, FusionWeighting))
 
     @property
     def trunc_m(self) -> float:
@@ -138,20 +150,28 @@ class Mesh:
 
     def to_open3d(self):
         """The mesh as an ``open3d.t.geometry.TriangleMesh`` (float32 positions)."""
-        import open3d as o3d
+        with require("open3d", extra="recon", purpose="Open3D meshes"):
+            import open3d as o3d
 
         m = o3d.t.geometry.TriangleMesh()
-        m.vertex.positions = o3d.core.Tensor(self.vertices.astype(np.float32))
-        m.vertex.colors = o3d.core.Tensor(self.colors.astype(np.float32))
-        m.triangle.indices = o3d.core.Tensor(self.triangles.astype(np.int32))
+        # Open3D's generated stubs make Tensor's dtype and device required; both default
+        m.vertex.positions = o3d.core.Tensor(  # type: ignore[call-overload]
+            self.vertices.astype(np.float32))
+        m.vertex.colors = o3d.core.Tensor(  # type: ignore[call-overload]
+            self.colors.astype(np.float32))
+        m.triangle.indices = o3d.core.Tensor(  # type: ignore[call-overload]
+            self.triangles.astype(np.int32))
         return m
 
     def write_ply(self, path) -> None:
         """Write a binary PLY with vertex colours (Open3D writer)."""
-        import open3d as o3d
+        with require("open3d", extra="recon", purpose="writing a PLY mesh"):
+            import open3d as o3d
 
         legacy = self.to_open3d().to_legacy()
-        if not o3d.io.write_triangle_mesh(str(path), legacy, write_ascii=False):
+        # the stub types filename as os.PathLike; the binding takes str as well
+        if not o3d.io.write_triangle_mesh(str(path),  # type: ignore[arg-type]
+                                          legacy, write_ascii=False):
             raise OSError(f"{path}: Open3D could not write the mesh")
 
 
@@ -192,14 +212,17 @@ class TsdfVolume:
     """
 
     def __init__(self, params: FusionParams = FusionParams()) -> None:
-        import open3d as o3d
+        with require("open3d", extra="recon", purpose="TSDF fusion"):
+            import open3d as o3d
 
         self.params = params
         self._o3d = o3d
         f32 = o3d.core.float32
         self._grid = o3d.t.geometry.VoxelBlockGrid(
             attr_names=("tsdf", "weight", "color"), attr_dtypes=(f32, f32, f32),
-            attr_channels=((1), (1), (3)), voxel_size=params.voxel_size_m,
+            # the stub wants SizeVectors; the binding converts ints
+            attr_channels=((1), (1), (3)),  # type: ignore[arg-type]
+            voxel_size=params.voxel_size_m,
             block_resolution=params.block_resolution, block_count=params.initial_blocks,
             device=o3d.core.Device("CPU:0"))
         self.frames = 0
@@ -243,7 +266,7 @@ class TsdfVolume:
         depth_img = o3d.t.geometry.Image(o3d.core.Tensor(depth))
         coords = self._grid.compute_unique_block_coordinates(
             depth_img, k_t, ext_t, 1.0, p.depth_max_m, p.trunc_multiplier)
-        if p.weighting == "constant":
+        if p.weighting is FusionWeighting.CONSTANT:
             colour = rgb if rgb is not None else np.full(depth.shape + (3,), 128, np.uint8)
             colour_img = o3d.t.geometry.Image(o3d.core.Tensor(
                 np.ascontiguousarray(colour, dtype=np.float32) / 255.0))  # stored x255
@@ -342,7 +365,8 @@ class MeshRenderer:
     """
 
     def __init__(self, mesh: Mesh) -> None:
-        import open3d as o3d
+        with require("open3d", extra="recon", purpose="ray-casting a mesh"):
+            import open3d as o3d
 
         if len(mesh.triangles) == 0:
             raise ValidationError("mesh: has no triangles to render")

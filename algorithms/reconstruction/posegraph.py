@@ -1,13 +1,11 @@
-"""SE(3) tools and pose-graph optimisation over keyframes (dissertation 6.2.1, DVO-SLAM back end).
+"""Pose-graph optimisation over keyframes (dissertation 6.2.1, DVO-SLAM back end).
 
-Lie group conventions, used by :mod:`algorithms.reconstruction.odometry` too:
-
-* a twist is ``xi = [omega, v]`` (rotation first, as the dissertation writes it below Eq. 6.1);
-  ``G(xi) = exp([[omega^, v], [0, 0]])`` (Eq. 6.2), computed in closed form with Rodrigues'
-  formula for the rotation and the ``V`` matrix for the translation, ``t = V v``;
-* perturbations and covariances are on the **left**: a pose ``b_from_a`` near ``G`` is
-  ``exp(eps) G``, so ``eps`` is expressed in frame ``b``. Open3D's odometry information matrices
-  use the same order and side (rotation first, points in the target frame).
+The SE(3) maps and their conventions (twists ``[omega, v]``, rotation first; perturbations and
+covariances on the **left**) are those of :mod:`algorithms.geometry`
+(:func:`~algorithms.geometry.transform_from_twist`,
+:func:`~algorithms.geometry.twist_from_transform`,
+:func:`~algorithms.geometry.adjoint_from_transform`), shared with
+:mod:`algorithms.reconstruction.odometry`.
 
 Pose graph. Nodes are keyframe poses ``world_from_node``; an edge ``(source, target)`` carries a
 measured ``target_from_source`` (the odometry estimate between the two keyframes) and its 6x6
@@ -41,181 +39,22 @@ import scipy.sparse.linalg as spla
 from numpy.typing import ArrayLike, NDArray
 
 from algorithms.errors import ValidationError
+from algorithms.geometry import (
+    adjoint_from_transform,
+    skew,
+    transform_from_twist,
+    twist_from_transform,
+)
 
 __all__ = [
     "PoseGraphEdge",
     "PoseGraphParams",
     "PoseGraphResult",
-    "adjoint",
     "optimize_pose_graph",
-    "se3_exp",
-    "se3_log",
-    "skew",
 ]
 
-#: Below this rotation angle (rad) the coefficients of exp/log use their Taylor series: the
-#: closed forms lose digits to cancellation there (at 1e-3 the series error is ~1e-18).
-_SMALL_ANGLE_RAD = 1e-3
-#: Above ``pi`` minus this (rad) the rotation axis is read from the symmetric part of R, because
-#: ``R - R^T`` vanishes at pi.
-_NEAR_PI_RAD = 1e-3
 #: Tolerance of the rotation / homogeneous-row checks on input matrices.
 _MATRIX_TOL = 1e-6
-
-
-# --------------------------------------------------------------------------------------------
-# SE(3)
-# --------------------------------------------------------------------------------------------
-
-
-def skew(w: ArrayLike) -> NDArray[np.float64]:
-    """Skew-symmetric matrix ``w^`` with ``w^ x = w x x`` (cross product).
-
-    Parameters
-    ----------
-    w : (3,) or (N, 3) array_like
-
-    Returns
-    -------
-    (3, 3) or (N, 3, 3) float64 ndarray
-    """
-    w = np.asarray(w, dtype=np.float64)
-    out = np.zeros(w.shape[:-1] + (3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -w[..., 2], w[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = w[..., 2], -w[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -w[..., 1], w[..., 0]
-    return out
-
-
-def _exp_coefficients(theta: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """``A = sin t / t``, ``B = (1 - cos t) / t^2``, ``C = (t - sin t) / t^3`` (safe near 0)."""
-    small = theta < _SMALL_ANGLE_RAD
-    t = np.where(small, 1.0, theta)
-    t2 = theta * theta
-    a = np.where(small, 1.0 - t2 / 6.0 + t2 * t2 / 120.0, np.sin(t) / t)
-    b = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - np.cos(t)) / (t * t))
-    c = np.where(small, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0, (t - np.sin(t)) / (t * t * t))
-    return a, b, c
-
-
-def se3_exp(xi: ArrayLike) -> NDArray[np.float64]:
-    """Exponential map se(3) -> SE(3), ``G(xi)`` of Eq. 6.2.
-
-    Parameters
-    ----------
-    xi : (6,) or (N, 6) array_like
-        Twists ``[omega (rad), v (m)]``, rotation first.
-
-    Returns
-    -------
-    (4, 4) or (N, 4, 4) float64 ndarray
-        ``[[R, V v], [0, 1]]`` with ``R = I + A w^ + B w^2`` (Rodrigues) and
-        ``V = I + B w^ + C w^2``.
-
-    Examples
-    --------
-    >>> se3_exp([0, 0, 0, 1.0, 2.0, 3.0])[:3, 3].tolist()
-    [1.0, 2.0, 3.0]
-    """
-    xi = np.asarray(xi, dtype=np.float64)
-    if xi.shape[-1:] != (6,) or xi.ndim > 2:
-        raise ValidationError(f"xi: expected shape (6,) or (N, 6), got {xi.shape}")
-    if not np.all(np.isfinite(xi)):
-        raise ValidationError("xi: contains NaN or infinite values")
-    w, v = xi[..., :3], xi[..., 3:]
-    theta = np.linalg.norm(w, axis=-1)
-    a, b, c = _exp_coefficients(theta)
-    wx = skew(w)
-    wx2 = wx @ wx
-    eye = np.eye(3)
-    r = eye + a[..., None, None] * wx + b[..., None, None] * wx2
-    vm = eye + b[..., None, None] * wx + c[..., None, None] * wx2
-    out = np.zeros(xi.shape[:-1] + (4, 4))
-    out[..., :3, :3] = r
-    out[..., :3, 3] = np.einsum("...ij,...j->...i", vm, v)
-    out[..., 3, 3] = 1.0
-    return out
-
-
-def _so3_log(r: NDArray) -> NDArray:
-    """Rotation vectors of rotation matrices (..., 3, 3), angles in [0, pi]."""
-    vee = np.stack([r[..., 2, 1] - r[..., 1, 2], r[..., 0, 2] - r[..., 2, 0],
-                    r[..., 1, 0] - r[..., 0, 1]], axis=-1)
-    cos = (np.trace(r, axis1=-2, axis2=-1) - 1.0) * 0.5
-    # atan2 keeps the angle accurate near 0 and near pi, where arccos loses digits
-    theta = np.arctan2(0.5 * np.linalg.norm(vee, axis=-1), cos)
-    small = theta < _SMALL_ANGLE_RAD
-    t = np.where(small, 1.0, theta)
-    # theta / (2 sin theta), with its series 1/2 + theta^2/12 near 0
-    factor = np.where(small, 0.5 + theta * theta / 12.0, t / (2.0 * np.sin(t)))
-    w = factor[..., None] * vee
-    near_pi = theta > math.pi - _NEAR_PI_RAD
-    if np.any(near_pi):
-        # R = cos I + sin a^ + (1 - cos) a a^T: the symmetric part gives a a^T exactly
-        rp, cp = r[near_pi], cos[near_pi]
-        sym = 0.5 * (rp + np.swapaxes(rp, -1, -2)) - cp[:, None, None] * np.eye(3)
-        aat = sym / (1.0 - cp)[:, None, None]
-        k = np.argmax(np.diagonal(aat, axis1=-2, axis2=-1), axis=-1)
-        col = aat[np.arange(len(k)), :, k]
-        axis = col / np.linalg.norm(col, axis=-1, keepdims=True)
-        # the sign of the axis from the (small) antisymmetric part, when there is one
-        sign = np.sign(np.einsum("ij,ij->i", axis, vee[near_pi]))
-        sign = np.where(sign == 0, 1.0, sign)
-        w[near_pi] = axis * (sign * theta[near_pi])[:, None]
-    return w
-
-
-def se3_log(g: ArrayLike) -> NDArray[np.float64]:
-    """Logarithm SE(3) -> se(3), the inverse of :func:`se3_exp`.
-
-    Parameters
-    ----------
-    g : (4, 4) or (N, 4, 4) array_like
-        Rigid transforms (proper rotation block, last row ``0 0 0 1``).
-
-    Returns
-    -------
-    (6,) or (N, 6) float64 ndarray
-        ``[omega, v]`` with ``|omega| <= pi`` and ``v = V^-1 t``.
-    """
-    g = np.asarray(g, dtype=np.float64)
-    if g.shape[-2:] != (4, 4) or g.ndim > 3:
-        raise ValidationError(f"g: expected shape (4, 4) or (N, 4, 4), got {g.shape}")
-    if not np.all(np.isfinite(g)):
-        raise ValidationError("g: contains NaN or infinite values")
-    r, t = g[..., :3, :3], g[..., :3, 3]
-    w = _so3_log(r)
-    theta = np.linalg.norm(w, axis=-1)
-    small = theta < _SMALL_ANGLE_RAD
-    tt = np.where(small, 1.0, theta)
-    # V^-1 = I - w^/2 + D w^2, D = (1 - theta sin theta / (2 (1 - cos theta))) / theta^2
-    d_closed = (1.0 - tt * np.sin(tt) / (2.0 * (1.0 - np.cos(tt)))) / (tt * tt)
-    d = np.where(small, 1.0 / 12.0 + theta * theta / 720.0, d_closed)
-    wx = skew(w)
-    vinv = np.eye(3) - 0.5 * wx + d[..., None, None] * (wx @ wx)
-    v = np.einsum("...ij,...j->...i", vinv, t)
-    return np.concatenate([w, v], axis=-1)
-
-
-def adjoint(g: ArrayLike) -> NDArray[np.float64]:
-    """Adjoint of SE(3) for ``[omega, v]`` twists: ``exp(Ad(G) xi) = G exp(xi) G^-1``.
-
-    Parameters
-    ----------
-    g : (4, 4) or (N, 4, 4) array_like
-
-    Returns
-    -------
-    (6, 6) or (N, 6, 6) float64 ndarray
-        ``[[R, 0], [t^ R, R]]``.
-    """
-    g = np.asarray(g, dtype=np.float64)
-    r, t = g[..., :3, :3], g[..., :3, 3]
-    out = np.zeros(g.shape[:-2] + (6, 6))
-    out[..., :3, :3] = r
-    out[..., 3:, 3:] = r
-    out[..., 3:, :3] = skew(t) @ r
-    return out
 
 
 def _check_transform(name: str, value: ArrayLike) -> NDArray[np.float64]:
@@ -364,7 +203,7 @@ class PoseGraphResult:
 def _edge_errors(poses: NDArray, src: NDArray, dst: NDArray, z_inv: NDArray) -> NDArray:
     """``log(P_t^-1 P_s Z^-1)`` of every edge, (E, 6)."""
     pt_inv = _invert(poses[dst])
-    return se3_log(pt_inv @ poses[src] @ z_inv)
+    return twist_from_transform(pt_inv @ poses[src] @ z_inv)
 
 
 def _invert(g: NDArray) -> NDArray:
@@ -474,7 +313,7 @@ def optimize_pose_graph(world_from_node: ArrayLike | Sequence[ArrayLike],
     rows = np.broadcast_to((6 * (blk_row - 1))[:, None, None] + ar6[None, :, None], shape)
     cols = np.broadcast_to((6 * (blk_col - 1))[:, None, None] + ar6[None, None, :], shape)
     eye6 = np.eye(6)
-    lam = None
+    lam = params.initial_damping       # Marquardt's lambda, set before the first linearisation
     converged = False
     iterations = 0
     linearize = True
@@ -485,30 +324,29 @@ def optimize_pose_graph(world_from_node: ArrayLike | Sequence[ArrayLike],
         if linearize:
             w = _robust_weights(chi2, params.huber_delta)
             jinv = eye6 - 0.5 * _ad_twist(err)
-            a = jinv @ adjoint(_invert(poses[dst]))        # de/dd_source; de/dd_target = -a
+            # de/dd_source; de/dd_target = -a
+            a = jinv @ adjoint_from_transform(_invert(poses[dst]))
             wi = info * w[:, None, None]
             hss = np.swapaxes(a, 1, 2) @ wi @ a             # a^T W a; the blocks are +- this
             bs = np.einsum("eji,ejk,ek->ei", a, wi, err)    # a^T W e
             vals = blk_sign[:, None, None] * hss[blk_edge]
             hmat = sp.coo_matrix((vals.ravel(), (rows.ravel(), cols.ravel())),
                                  shape=(6 * n_free, 6 * n_free)).tocsc()
-            b = np.zeros((n, 6))
-            np.add.at(b, src, bs)
-            np.add.at(b, dst, -bs)
-            b = b[1:].ravel()
+            b_nodes = np.zeros((n, 6))
+            np.add.at(b_nodes, src, bs)
+            np.add.at(b_nodes, dst, -bs)
+            b = b_nodes[1:].ravel()
             diag = hmat.diagonal()
             # Marquardt's scaling: damp each unknown by its own curvature (floored, so that
             # an unconstrained unknown still gets some damping)
             floor = np.maximum(diag, 1e-12 * max(float(np.max(diag)), 1e-300))
-            if lam is None:
-                lam = params.initial_damping
             linearize = False
         iterations += 1
         damped = (hmat + sp.diags(lam * floor, format="csc")).tocsc()
         delta = -spla.spsolve(damped, b)
         if np.all(np.isfinite(delta)):
             cand = poses.copy()
-            cand[1:] = se3_exp(delta.reshape(n_free, 6)) @ poses[1:]
+            cand[1:] = transform_from_twist(delta.reshape(n_free, 6)) @ poses[1:]
             c_err, c_chi2 = chi2_of(cand)
             c_cost = _robust_cost(c_chi2, params.huber_delta)
         else:

@@ -19,13 +19,10 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.colour import opencv_lab_from_rgb
 from algorithms.errors import ValidationError
 
 __all__ = ["ColorBackprojection", "ColorParams", "SparseKeypointParams", "SparseKeypoints"]
-
-
-def _lab(rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    return cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -45,7 +42,7 @@ class ColorBackprojection:
 
     def _index(self, rgb: NDArray[np.uint8]) -> NDArray[np.int64]:
         b = self.params.bins
-        q = (_lab(rgb).astype(np.int64) * b) // 256
+        q = (opencv_lab_from_rgb(rgb).astype(np.int64) * b) // 256
         return (q[..., 0] * b + q[..., 1]) * b + q[..., 2]
 
     def fit(self, images: Sequence[NDArray[np.uint8]], masks: Sequence[NDArray]
@@ -106,7 +103,7 @@ class SparseKeypoints:
     def __init__(self, params: SparseKeypointParams | None = None) -> None:
         self.params = params or SparseKeypointParams()
         self.svm = None
-        self._sift = cv2.SIFT_create()
+        self._sift = cv2.SIFT.create()
 
     def _keypoints(self, rgb: NDArray[np.uint8]) -> tuple[NDArray[np.float32], NDArray]:
         p = self.params
@@ -117,8 +114,8 @@ class SparseKeypoints:
             return np.zeros((0, 2), np.float32), np.zeros((0, 128), np.float32)
         kps = [cv2.KeyPoint(float(x), float(y), p.descriptor_size_px) for x, y in
                pts.reshape(-1, 2)]
-        kps, desc = self._sift.compute(gray, kps)
-        xy = np.array([k.pt for k in kps], np.float32).reshape(-1, 2)
+        computed, desc = self._sift.compute(gray, kps)
+        xy = np.array([k.pt for k in computed], np.float32).reshape(-1, 2)
         return xy, (desc if desc is not None else np.zeros((0, 128), np.float32))
 
     def fit(self, images: Sequence[NDArray[np.uint8]], masks: Sequence[NDArray],

@@ -15,17 +15,18 @@ Testing (4.2.2): superpixels, words, histograms, the SVM's fruit probability per
 
 from __future__ import annotations
 
+import enum
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from algorithms.checks import check_rgb
+from algorithms.checks import check_rgb, coerce_enum
 from algorithms.errors import ValidationError
 from algorithms.model_files import load_npz_model, save_npz_model
 from algorithms.segmentation.dsift import DenseSiftParams, dense_sift, grid_centres
@@ -37,7 +38,7 @@ from algorithms.segmentation.superpixels import (
 )
 
 __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "CrfParams", "DenseSegmenter", "ImageFeatures",
-           "SegmentationParams", "SegmentationResult", "SvmParams", "crf_labels",
+           "SegmentationParams", "SegmentationResult", "SvmKernel", "SvmParams", "crf_labels",
            "image_features", "neighbour_histograms"]
 
 #: what a model file says it is, and the version of its layout
@@ -47,13 +48,22 @@ MODEL_VERSION = 1
 Progress = Callable[[int, int, str], None]
 
 
+class SvmKernel(enum.StrEnum):
+    """The distance inside the superpixel classifier's kernel ``K = exp(-gamma d(p, q))``."""
+
+    #: Squared Euclidean distance of the L1-normalised histograms (the chapter's RBF SVM).
+    RBF = "rbf"
+    #: Chi-squared distance ``sum (p - q)^2 / (p + q)`` (Fulkerson et al.'s code).
+    CHI2 = "chi2"
+
+
 @dataclass(frozen=True, kw_only=True)
 class SvmParams:
     """The superpixel classifier (4.2.3).
 
     Attributes
     ----------
-    kernel : {'rbf', 'chi2'}
+    kernel : SvmKernel
         RBF on the L1-normalised histograms (the chapter), or an RBF on the chi-squared
         distance (Fulkerson et al.'s code, ``K = exp(-gamma chi2(p, q))``).
     c_grid, gamma_grid : list of float
@@ -67,12 +77,15 @@ class SvmParams:
         A superpixel is fruit when its fruit probability exceeds this (4.2.3's threshold).
     """
 
-    kernel: Literal["rbf", "chi2"] = "rbf"
+    kernel: SvmKernel = SvmKernel.RBF
     c_grid: tuple[float, ...] = (1.0, 10.0, 100.0)
     gamma_grid: tuple[float, ...] = (0.5, 1.0, 2.0)
     folds: int = 3
     per_image: int = 100
     threshold: float = 0.5
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kernel", coerce_enum("SvmParams.kernel", self.kernel, SvmKernel))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -220,8 +233,8 @@ def majority_labels(labels: NDArray[np.int32], mask: NDArray[np.bool_], n: int
 # --------------------------------------------------------------------------------------------
 
 
-def _distances(x: NDArray, y: NDArray, kernel: str) -> NDArray[np.float64]:
-    if kernel == "rbf":
+def _distances(x: NDArray, y: NDArray, kernel: SvmKernel) -> NDArray[np.float64]:
+    if kernel is SvmKernel.RBF:
         xx = np.einsum("ij,ij->i", x, x)[:, None]
         yy = np.einsum("ij,ij->i", y, y)[None, :]
         return np.maximum(xx + yy - 2.0 * x @ y.T, 0.0)
@@ -232,7 +245,7 @@ def _distances(x: NDArray, y: NDArray, kernel: str) -> NDArray[np.float64]:
 
 @dataclass(frozen=True, eq=False)
 class _Svm:
-    kernel: str
+    kernel: SvmKernel
     gamma: float
     support: NDArray[np.float64]
     dual: NDArray[np.float64]
@@ -262,13 +275,14 @@ def _fit_svm(x: NDArray, y: NDArray[np.bool_], p: SvmParams, seed: int) -> _Svm:
     folds = min(p.folds, int(y.sum()), int((~y).sum()))
     if folds < 2:
         raise ValidationError("training: need at least two fruit and two non-fruit superpixels")
-    best = None
+    best: tuple[float, float, float] | None = None
     cv = StratifiedKFold(folds, shuffle=True, random_state=seed)
     for gamma in (g * scale for g in p.gamma_grid):
         search = GridSearchCV(SVC(kernel="precomputed"), {"C": list(p.c_grid)}, cv=cv)
         search.fit(np.exp(-gamma * d), y)
         if best is None or search.best_score_ > best[0]:
             best = (search.best_score_, gamma, search.best_params_["C"])
+    assert best is not None  # gamma_grid is not empty
     _, gamma, c = best
     k = np.exp(-gamma * d)
     svc = SVC(kernel="precomputed", C=c).fit(k, y)
@@ -463,7 +477,8 @@ class DenseSegmenter:
         m = cls(params)
         m.centroids = c.astype(np.float32)
         sv = header["svm"]
-        m.svm = _Svm(sv["kernel"], float(sv["gamma"]), s, d, float(sv["intercept"]),
+        m.svm = _Svm(coerce_enum(f"{path}: svm.kernel", sv["kernel"], SvmKernel),
+                     float(sv["gamma"]), s, d, float(sv["intercept"]),
                      float(sv["prob_a"]), float(sv["prob_b"]), float(sv["c"]))
         m.crf_weight = float(header["crf_weight"])
         m.training = header.get("training", {})
@@ -489,16 +504,19 @@ def train_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
     return km.cluster_centers_.astype(np.float32)
 
 
+def _tuples(fields: dict[str, Any]) -> dict[str, Any]:
+    """JSON fields with their lists turned back into the tuples the parameter classes hold."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()}
+
+
 def _params_from_dict(d: dict) -> SegmentationParams:
     try:
         return replace(
             SegmentationParams(),
             superpixels=SuperpixelParams(**d["superpixels"]),
             sift=DenseSiftParams(**d["sift"]),
-            svm=SvmParams(**{k: tuple(v) if isinstance(v, list) else v
-                             for k, v in d["svm"].items()}),
-            crf=CrfParams(**{k: tuple(v) if isinstance(v, list) else v
-                             for k, v in d["crf"].items()}),
+            svm=SvmParams(**_tuples(d["svm"])),
+            crf=CrfParams(**_tuples(d["crf"])),
             **{k: d[k] for k in ("words", "dictionary_descriptors", "neighbours", "use_crf")})
     except (KeyError, TypeError) as exc:
         raise ValidationError(f"model parameters: {exc}") from None

@@ -59,6 +59,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import coerce_enum
+from algorithms.cvtypes import f32
 from algorithms.errors import ValidationError
 
 __all__ = ["DenseSift", "DenseSiftParams", "DenseSiftWindow", "dense_sift", "grid_centres"]
@@ -138,15 +140,8 @@ class DenseSiftParams:
             )
         if not (_is_real(self.clamp) and math.isfinite(self.clamp) and self.clamp > 0):
             raise ValidationError(f"Expected clamp to be a finite number > 0, got {self.clamp!r}")
-        if not isinstance(self.window, DenseSiftWindow):
-            try:
-                object.__setattr__(self, "window", DenseSiftWindow(self.window))
-            except ValueError:
-                choices = ", ".join(repr(w.value) for w in DenseSiftWindow)
-                raise ValidationError(
-                    f"Expected window to be a DenseSiftWindow or one of {choices}, "
-                    f"got {self.window!r}"
-                ) from None
+        object.__setattr__(self, "window",
+                           coerce_enum("DenseSiftParams.window", self.window, DenseSiftWindow))
         ws = self.window_size
         if not (_is_real(ws) and math.isfinite(ws) and ws > 0):
             raise ValidationError(f"Expected window_size to be a finite number > 0, got {ws!r}")
@@ -267,7 +262,8 @@ def dense_sift(image: NDArray, params: DenseSiftParams = DenseSiftParams()) -> D
     ((8, 10, 128), 5.5)
     """
     gray = _gray_float32(image, NUM_SPATIAL_BINS * params.bin_size)
-    hg, wg, c0 = _grid(*gray.shape, params)
+    height, width = gray.shape
+    hg, wg, c0 = _grid(height, width, params)
 
     planes = _orientation_planes(gray, params.resolved_sigma)
     out = np.empty((hg, wg, DESCRIPTOR_SIZE), np.float32)
@@ -318,7 +314,7 @@ def _gray_float32(image: NDArray, support: int) -> NDArray[np.float32]:
         raise ValidationError(f"Expected a non-empty image, got shape {shape}")
     _check_support(shape, support)
     if image.ndim == 3:
-        return cv2.cvtColor(image.astype(np.float32), cv2.COLOR_RGB2GRAY)
+        return f32(cv2.cvtColor(image.astype(np.float32), cv2.COLOR_RGB2GRAY))
     gray = image.astype(np.float32)  # a copy, C-contiguous
     if np.issubdtype(image.dtype, np.floating) and not np.isfinite(gray).all():
         raise ValidationError(
@@ -346,10 +342,10 @@ def _orientation_planes(gray: NDArray[np.float32], sigma: float) -> NDArray[np.f
     gy_up[0] = gray[0] - gray[1]
     gy_up[-1] = gray[-2] - gray[-1]
     if sigma > 0:
-        gx = cv2.GaussianBlur(gx, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
-        gy_up = cv2.GaussianBlur(gy_up, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        gx = f32(cv2.GaussianBlur(gx, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE))
+        gy_up = f32(cv2.GaussianBlur(gy_up, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE))
     mag, angle = cv2.cartToPolar(gx, gy_up)  # angle in [0, 2 pi) radians
-    t = angle.ravel()
+    t = f32(angle).ravel()
     t *= NUM_ORIENTATION_BINS / (2.0 * math.pi)
     o0 = t.astype(np.intp)  # floor, t >= 0
     frac = t - o0
@@ -374,7 +370,7 @@ def _bin_geometry(b: int) -> tuple[NDArray[np.float64], NDArray[np.float32], lis
     """
     phase = 0.0 if b % 2 else 0.5
     n_taps = 2 * b - 1 if b % 2 else 2 * b
-    offsets = np.arange(n_taps) - (b - 1) - phase
+    offsets = np.arange(n_taps, dtype=np.float64) - (b - 1) - phase
     tri = (1.0 - np.abs(offsets) / b).astype(np.float32)
     centre0 = 2 * b - 0.5
     first = [int(round(centre0 + (k - 1.5) * b - phase)) for k in range(NUM_SPATIAL_BINS)]
@@ -441,14 +437,15 @@ def _pool_gaussian(planes: NDArray[np.float32], out: NDArray[np.float32],
         lo = first[0] + r0 * step + pad - (b - 1)
         hi = first[-1] + (r1 - 1) * step + pad + b + 1
         slab = padded[lo:hi]
-        sources = []
+        sources: list[NDArray[np.float32]] = []
         for ky in range(NUM_SPATIAL_BINS):
             y = first[ky] + r0 * step + pad - lo
             for kx in range(NUM_SPATIAL_BINS):
                 x = first[kx] + pad
                 pooled = cv2.sepFilter2D(slab, cv2.CV_32F, kernels[kx], kernels[ky],
                                          anchor=(b - 1, b - 1), borderType=cv2.BORDER_CONSTANT)
-                sources.append(pooled[y:y + (r1 - r0 - 1) * step + 1:step, x:x + last_col:step])
+                sources.append(f32(pooled)[y:y + (r1 - r0 - 1) * step + 1:step,
+                                           x:x + last_col:step])
         desc = _merge_into(sources, out[r0:r1]).reshape(-1, DESCRIPTOR_SIZE)
         _normalise_clamp(desc, params.clamp)
 

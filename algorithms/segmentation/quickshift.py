@@ -8,8 +8,9 @@ higher density, unless it is farther than ``max_dist``. The trees of links are t
 This is scikit-image's algorithm (``skimage.segmentation.quickshift`` with ``sigma=0`` and
 ``convert2lab=True``) step for step, down to the order of the floating-point sums, its
 tie-breaking noise (``normal(scale=1e-5)`` from ``default_rng(seed)``, the densities' starting
-values) and its CIELAB conversion (:func:`skimage.color.rgb2lab`), so the labels are identical,
-not just similar. Only the work is organised differently: the rows run in parallel
+values) and its CIELAB conversion (:func:`skimage.color.rgb2lab`, computed here by
+:func:`algorithms.colour.skimage_lab_from_rgb`), so the labels are identical, not just similar.
+Only the work is organised differently: the rows run in parallel
 (``numba.prange``), the pixels of a row side by side (vectorised), and each Gaussian weight,
 being symmetric in its two pixels, is computed once and used for both, which halves the calls
 to ``exp``. The weights go through the C library's ``exp``, as scikit-image's Cython does, so
@@ -21,7 +22,6 @@ survive ``fork()`` after a parallel call: start process pools with "spawn", as t
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 
@@ -30,16 +30,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.checks import check_rgb
+from algorithms.colour import skimage_lab_from_rgb
 from algorithms.errors import ValidationError
 
-__all__ = ["quickshift", "quickshift_features", "srgb_to_lab"]
+__all__ = ["quickshift", "quickshift_features"]
 
 # Numba tries TBB first by default and warns when the TBB it finds is too old (as the one some
 # wheels bring here); OpenMP, then Numba's own work queue, avoid that probe. A user's
 # NUMBA_THREADING_LAYER or NUMBA_THREADING_LAYER_PRIORITY still decides.
 if "NUMBA_THREADING_LAYER" not in os.environ and \
         "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
-    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+    # numba.config defines its options at run time, out of the type checker's sight
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # type: ignore[attr-defined]
 
 #: scale of the tie-breaking noise added to the densities (scikit-image's)
 NOISE_SCALE = 1e-5
@@ -80,36 +82,8 @@ def quickshift(rgb: NDArray[np.uint8], *, ratio: float = 0.5, kernel_size: float
     check_rgb("rgb", rgb)
     if not ratio > 0:
         raise ValidationError(f"ratio: expected a positive number, got {ratio}")
-    features = np.ascontiguousarray(srgb_to_lab(rgb) * ratio)
+    features = np.ascontiguousarray(skimage_lab_from_rgb(rgb) * ratio)
     return quickshift_features(features, kernel_size=kernel_size, max_dist=max_dist, seed=seed)
-
-
-def srgb_to_lab(rgb: NDArray[np.uint8]) -> NDArray[np.float64]:
-    """CIELAB (D65, 2 degree observer; L in 0-100) of an sRGB uint8 image, float64.
-
-    Bit for bit :func:`skimage.color.rgb2lab` of ``img_as_float(rgb)`` (checked on all
-    2**24 colours), in about 30 ms instead of 55 ms for 720x480: the sRGB decoding, the slow
-    ``np.power`` half, is the same NumPy expression evaluated once on the 256 possible values
-    and looked up; the matrix product and :func:`skimage.color.xyz2lab` are scikit-image's own.
-    """
-    from skimage.color import xyz2lab
-    from skimage.color.colorconv import xyz_from_rgb
-
-    linear = _srgb_decoding_table()[rgb]
-    return xyz2lab(linear @ xyz_from_rgb.T.astype(linear.dtype))
-
-
-@functools.cache
-def _srgb_decoding_table() -> NDArray[np.float64]:
-    """Linear value of each uint8 sRGB level, computed as :func:`skimage.color.rgb2xyz` does."""
-    from skimage.util import img_as_float
-
-    v = img_as_float(np.arange(256, dtype=np.uint8))
-    mask = v > 0.04045
-    v[mask] = np.power((v[mask] + 0.055) / 1.055, 2.4)
-    v[~mask] /= 12.92
-    v.flags.writeable = False
-    return v
 
 
 def quickshift_features(features: NDArray[np.float64], *, kernel_size: float, max_dist: float,

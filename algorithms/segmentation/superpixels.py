@@ -10,18 +10,28 @@ pixels and each superpixel's mean CIELAB colour, which the neighbour histograms 
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
-from typing import Literal
 
 import cv2
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from algorithms.checks import check_rgb
+from algorithms.checks import check_rgb, coerce_enum
 from algorithms.errors import ValidationError
 
-__all__ = ["SuperpixelGraph", "SuperpixelParams", "superpixel_graph", "superpixels"]
+__all__ = ["SuperpixelGraph", "SuperpixelMethod", "SuperpixelParams", "superpixel_graph",
+           "superpixels"]
+
+
+class SuperpixelMethod(enum.StrEnum):
+    """The over-segmentation :func:`superpixels` runs."""
+
+    #: Quick-shift mode seeking in (x, y, L, a, b), the chapter's (4.2.3).
+    QUICKSHIFT = "quickshift"
+    #: scikit-image's SLIC, superpixels of about ``slic_region_px`` pixels.
+    SLIC = "slic"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -30,7 +40,7 @@ class SuperpixelParams:
 
     Attributes
     ----------
-    method : {'quickshift', 'slic'}
+    method : SuperpixelMethod
         Quick-shift is the chapter's (4.2.3); SLIC gives superpixels of a set size.
     ratio : float
         Quick-shift's colour-versus-position weight (4.2.3: 0.5).
@@ -44,7 +54,7 @@ class SuperpixelParams:
         SLIC's colour-versus-space trade-off (scikit-image's default 10).
     """
 
-    method: Literal["quickshift", "slic"] = "quickshift"
+    method: SuperpixelMethod = SuperpixelMethod.QUICKSHIFT
     ratio: float = 0.5
     kernel_size: float = 2.0
     max_dist: float = 6.0
@@ -52,8 +62,8 @@ class SuperpixelParams:
     slic_compactness: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.method not in ("quickshift", "slic"):
-            raise ValidationError(f"method: expected 'quickshift' or 'slic', got {self.method!r}")
+        object.__setattr__(self, "method",
+                           coerce_enum("SuperpixelParams.method", self.method, SuperpixelMethod))
         for name in ("ratio", "kernel_size", "max_dist", "slic_compactness"):
             if not getattr(self, name) > 0:
                 raise ValidationError(f"{name}: expected a positive number, got "
@@ -77,7 +87,7 @@ def superpixels(rgb: NDArray[np.uint8], params: SuperpixelParams = SuperpixelPar
     convert2lab=True, rng=0)``'s; SLIC is scikit-image's.
     """
     _check_rgb(rgb)
-    if params.method == "quickshift":
+    if params.method is SuperpixelMethod.QUICKSHIFT:
         from algorithms.segmentation.quickshift import quickshift
 
         # already 0..K-1, every id used
@@ -145,6 +155,7 @@ def superpixel_graph(labels: NDArray[np.int32], rgb: NDArray[np.uint8]) -> Super
     lab[:, 1:] -= 128.0
     flat = labels.ravel()
     size = np.bincount(flat, minlength=n)
-    mean = np.stack([np.bincount(flat, lab[:, k], minlength=n) for k in range(3)], axis=1)
+    mean = np.stack([np.bincount(flat, lab[:, k], minlength=n) for k in range(3)],
+                    axis=1).astype(np.float64, copy=False)  # weighted counts: float64 already
     mean /= np.maximum(size, 1)[:, None]
     return SuperpixelGraph(n, (w > 0).tocsr(), w.astype(np.float64), mean, size.astype(np.int64))

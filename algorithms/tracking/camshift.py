@@ -29,14 +29,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.cvtypes import f32, u8
 from algorithms.errors import ValidationError
 from algorithms.types import BoundingBox
 
 __all__ = [
+    "CamshiftParams",
     "CamshiftTracker",
     "Phase",
     "TrackResult",
-    "TrackerParams",
     "bhattacharyya",
     "hs_histogram",
     "redetection_candidates",
@@ -52,7 +53,7 @@ class Phase(enum.Enum):
 
 
 @dataclass(frozen=True, kw_only=True)
-class TrackerParams:
+class CamshiftParams:
     """Parameters of the tracker (dissertation 3.2.2; Basit, Dailey et al. 2014).
 
     Attributes
@@ -155,12 +156,17 @@ class TrackResult:
     elapsed_ms: float
 
 
-def _hsv_mask(hsv: NDArray[np.uint8], p: TrackerParams) -> NDArray[np.uint8]:
-    return cv2.inRange(hsv, (0, p.min_saturation, p.min_value), (180, 256, 256))
+def _hsv_mask(hsv: NDArray[np.uint8], p: CamshiftParams) -> NDArray[np.uint8]:
+    return u8(cv2.inRange(hsv, (0, p.min_saturation, p.min_value), (180, 256, 256)))
+
+
+def _hsv(rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """OpenCV HSV (hue 0..179) of an RGB image."""
+    return u8(cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV))
 
 
 def hs_histogram(hsv: NDArray[np.uint8], mask: NDArray[np.uint8] | None,
-                 p: TrackerParams) -> NDArray[np.float32]:
+                 p: CamshiftParams) -> NDArray[np.float32]:
     """Normalised hue-saturation histogram (sums to 1; all zeros if no pixel is usable).
 
     Parameters
@@ -172,8 +178,8 @@ def hs_histogram(hsv: NDArray[np.uint8], mask: NDArray[np.uint8] | None,
     """
     m = _hsv_mask(hsv, p)
     if mask is not None:
-        m = cv2.bitwise_and(m, mask)
-    hist = cv2.calcHist([hsv], [0, 1], m, [p.hue_bins, p.sat_bins], [0, 180, 0, 256])
+        m = u8(cv2.bitwise_and(m, mask))
+    hist = f32(cv2.calcHist([hsv], [0, 1], m, [p.hue_bins, p.sat_bins], [0, 180, 0, 256]))
     s = float(hist.sum())
     return hist / s if s > 0 else hist
 
@@ -186,18 +192,18 @@ def bhattacharyya(h1: NDArray[np.float32], h2: NDArray[np.float32]) -> float:
 
 
 def _backprojection(hsv: NDArray[np.uint8], model: NDArray[np.float32],
-                    p: TrackerParams) -> NDArray[np.uint8]:
+                    p: CamshiftParams) -> NDArray[np.uint8]:
     scaled = np.minimum(255.0, model * (255.0 * p.backprojection_gain
                                         / max(float(model.max()), 1e-12))).astype(np.float32)
-    bp = cv2.calcBackProject([hsv], [0, 1], scaled, [0, 180, 0, 256], 1)
-    bp = cv2.bitwise_and(bp, _hsv_mask(hsv, p))
+    bp = u8(cv2.calcBackProject([hsv], [0, 1], scaled, [0, 180, 0, 256], 1))
+    bp = u8(cv2.bitwise_and(bp, _hsv_mask(hsv, p)))
     if p.backprojection_blur_px > 1:
-        bp = cv2.blur(bp, (p.backprojection_blur_px, p.backprojection_blur_px))
+        bp = u8(cv2.blur(bp, (p.backprojection_blur_px, p.backprojection_blur_px)))
     return bp
 
 
 def background_weighted(hsv: NDArray[np.uint8], box: tuple[int, int, int, int],
-                        model: NDArray[np.float32], p: TrackerParams) -> NDArray[np.float32]:
+                        model: NDArray[np.float32], p: CamshiftParams) -> NDArray[np.float32]:
     """Background-weighted model ``q_u * min(1, b* / b_u)``.
 
     ``b`` is the histogram of a ring around the box and ``b*`` its smallest non-zero bin
@@ -221,12 +227,12 @@ def background_weighted(hsv: NDArray[np.uint8], box: tuple[int, int, int, int],
 
 
 def _region_hist(hsv: NDArray[np.uint8], box: tuple[int, int, int, int],
-                 p: TrackerParams) -> NDArray[np.float32]:
+                 p: CamshiftParams) -> NDArray[np.float32]:
     x, y, w, h = box
     return hs_histogram(hsv[y:y + h, x:x + w], None, p)
 
 
-def redetection_candidates(backprojection: NDArray[np.uint8], p: TrackerParams
+def redetection_candidates(backprojection: NDArray[np.uint8], p: CamshiftParams
                            ) -> list[tuple[int, int, int, int]]:
     """Connected regions of the thresholded back-projection, as ``(x, y, w, h)`` boxes.
 
@@ -292,12 +298,12 @@ class CamshiftTracker:
     box : BoundingBox
         The target in the first frame; must lie (mostly) inside the image and be at least
         4x4 pixels.
-    params : TrackerParams
+    params : CamshiftParams
     """
 
     def __init__(self, rgb: NDArray[np.uint8], box: BoundingBox,
-                 params: TrackerParams | None = None) -> None:
-        self.params = p = params or TrackerParams()
+                 params: CamshiftParams | None = None) -> None:
+        self.params = p = params or CamshiftParams()
         _check_frame(rgb)
         h, w = rgb.shape[:2]
         self.size = (w, h)
@@ -309,7 +315,7 @@ class CamshiftTracker:
                                   f"{w}x{h} image")
         ib = _int_box(inside, w, h)
         assert ib is not None
-        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        hsv = _hsv(rgb)
         self.model = _region_hist(hsv, ib, p)
         if float(self.model.sum()) == 0:
             raise ValidationError(f"initial box {box}: no pixel is bright and saturated enough "
@@ -368,37 +374,35 @@ class CamshiftTracker:
             m = max(w, h)
             rx0, ry0 = max(0, x - m), max(0, y - m)
             rx1, ry1 = min(W, x + w + m), min(H, y + h + m)
-            hsv = cv2.cvtColor(rgb[ry0:ry1, rx0:rx1], cv2.COLOR_RGB2HSV)
+            hsv = _hsv(rgb[ry0:ry1, rx0:rx1])
             bp = _backprojection(hsv, self.bp_model, p)
             local = self._camshift(bp, (x - rx0, y - ry0, w, h))
-            win = None if local is None else (local[0] + rx0, local[1] + ry0, local[2],
-                                              local[3])
-            if win is not None:
+            ok = False
+            if local is not None:
+                win = (local[0] + rx0, local[1] + ry0, local[2], local[3])
                 grown = (win[2] * win[3]) / max(1.0, s.last_size[0] * s.last_size[1])
-                dist = bhattacharyya(self.model, _region_hist(hsv, local, p))  # type: ignore
+                d = bhattacharyya(self.model, _region_hist(hsv, local, p))
+                dist = d
                 if phase == Phase.TRACKING:
-                    ok = dist <= thr and grown <= p.max_box_growth ** 2
+                    ok = d <= thr and grown <= p.max_box_growth ** 2
                 else:  # confirming: at least as lenient as the redetection that proposed it
-                    ok = dist <= min(1.0, max(thr, p.redetection_threshold)
-                                     * p.confirm_tolerance)
-            else:
-                ok = False
-            if ok and phase == Phase.TRACKING:
-                s.window = win  # type: ignore[assignment]
-                s.last_size = (float(win[2]), float(win[3]))  # type: ignore[index]
-                s.stats.add(dist)  # type: ignore[arg-type]
-                box = self._report(self._refine(bp, local, (rx0, ry0)))  # type: ignore[arg-type]
-            elif ok:  # confirming a redetected region
-                s.window = win  # type: ignore[assignment]
+                    ok = d <= min(1.0, max(thr, p.redetection_threshold) * p.confirm_tolerance)
+            if local is not None and ok and phase == Phase.TRACKING:
+                s.window = win
+                s.last_size = (float(win[2]), float(win[3]))
+                s.stats.add(d)
+                box = self._report(self._refine(bp, local, (rx0, ry0)))
+            elif local is not None and ok:  # confirming a redetected region
+                s.window = win
                 s.confirm_left -= 1
                 if s.confirm_left <= 0:
                     s.phase = Phase.TRACKING
-                    s.last_size = (float(win[2]), float(win[3]))  # type: ignore[index]
-                    box = self._report(self._refine(bp, local, (rx0, ry0)))  # type: ignore
+                    s.last_size = (float(win[2]), float(win[3]))
+                    box = self._report(self._refine(bp, local, (rx0, ry0)))
             else:
                 s.phase = Phase.REDETECTING
         else:
-            hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+            hsv = _hsv(rgb)
             best = self._redetect(hsv, _backprojection(hsv, self.bp_model, p))
             if best is not None:
                 cand, dist = best

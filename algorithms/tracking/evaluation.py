@@ -55,7 +55,7 @@ def otb_scores(pred: Sequence[BoundingBox | None], truth: Sequence[BoundingBox |
         return {"success_auc": float("nan"), "precision_20px": float("nan")}
     iou = _ious([pred[i] for i in valid], [truth[i] for i in valid])
     success = np.array([np.mean(iou > t) for t in OTB_THRESHOLDS])
-    err = np.array([np.hypot(pred[i].center[0] - truth[i].center[0],
-                             pred[i].center[1] - truth[i].center[1])
-                    if pred[i] is not None else np.inf for i in valid])
+    pairs = [(pred[i], truth[i]) for i in valid]             # every truth box here is set
+    err = np.array([np.hypot(p.center[0] - t.center[0], p.center[1] - t.center[1])
+                    if p is not None and t is not None else np.inf for p, t in pairs])
     return {"success_auc": float(success.mean()), "precision_20px": float(np.mean(err <= 20.0))}

@@ -1,5 +1,6 @@
 from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 
@@ -33,14 +34,17 @@ def scene(rng):
     return np.clip(img.astype(int) + rng.integers(-3, 4, img.shape), 0, 255).astype(np.uint8)
 
 
-def flame_frames(n=30, seed=0, heights=None):
+def flame_frames(n=30, seed=0, heights=None, base=None):
     """A flame that grows upward from a base at (160, 200) and grows more turbulent: its rows
-    sway further from frame to frame as it grows (``heights``: its height per frame)."""
+    sway further from frame to frame as it grows (``heights``: its height per frame; ``base``:
+    frames to draw it on instead of the plain scene)."""
     rng = np.random.default_rng(seed)
     out = []
     heights = [10 + 3 * k for k in range(n)] if heights is None else heights
-    for height in heights:
-        img = scene(rng)
+    for k, height in enumerate(heights):
+        img = scene(rng)  # drawn either way, so the flame's own draws do not change
+        if base is not None:
+            img = base[k].copy()
         sway = 1 + (height - 10) // 6
         phase = rng.uniform(0, 2 * np.pi)
         for y in range(200 - height, 200):
@@ -62,6 +66,33 @@ def balloon_frames(n=30, seed=0):
         m = (xx - (40 + 6 * k)) ** 2 + (yy - 100) ** 2 < 15 ** 2
         img[m] = (255, 170, 40)
         out.append(img)
+    return out
+
+
+def smoke_frames(n=30, seed=0, source_x=160):
+    """Grey-white puffs born at (``source_x``, 180) every 2.5 frames on average, rising 2 px a
+    frame, spreading and fading over 60 frames, their opacity modulated by coarse noise (the
+    shape of ``sim.fire_effects.SmokeEffect``, in numpy)."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:H, 0:W].astype(np.float32)
+    births = np.cumsum(rng.exponential(2.5, 40))
+    jitter = rng.normal(0, 1, (40, 3))
+    out = []
+    for k in range(n):
+        img = scene(rng).astype(np.float32)
+        transmit = np.ones((H, W), np.float32)
+        for born, j in zip(births, jitter):
+            age = k - born
+            if not 0 <= age <= 60:
+                continue
+            cx, cy = source_x + 0.3 * age + 3 * j[0], 180 - 2.0 * (1 + 0.2 * j[1]) * age
+            radius = 3 + 0.33 * age * (1 + 0.2 * j[2])
+            opacity = 0.5 * (1 - age / 60) * min(1.0, age / 7 + 0.2)
+            transmit *= 1 - opacity * np.exp(-2 * ((xx - cx) ** 2 + (yy - cy) ** 2) / radius ** 2)
+        noise = rng.uniform(-1, 1, (H // 8, W // 8)).astype(np.float32)
+        alpha = np.clip((1 - transmit) * (1 + 0.35 * cv2.resize(noise, (W, H))), 0, 0.95)
+        img = img * (1 - alpha[..., None]) + np.float32([215, 218, 225]) * alpha[..., None]
+        out.append(np.clip(img + 0.5, 0, 255).astype(np.uint8))
     return out
 
 
@@ -135,12 +166,39 @@ def test_growing_flame_raises_alarm_and_balloon_does_not():
     assert not any(balloon.step(f).alarm for f in balloon_frames())
 
 
-def test_quickblaze_alarms_no_later_than_its_streams():
-    frames = flame_frames()
-    qb, fl = QuickBlaze(calibrated()), mongkol_detector(calibrated())
-    a = next(i for i, f in enumerate(frames) if qb.step(f).alarm)
-    b = next(i for i, f in enumerate(frames) if fl.step(f).alarm)
-    assert a <= b
+def _first(alarms):
+    return next((i for i, a in enumerate(alarms) if a), None)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_quickblaze_is_the_or_of_its_streams_so_never_later_than_either(seed):
+    """By construction, not a finding: QuickBlaze runs the two streams side by side on the same
+    frames and alarms when either confirms a region, so frame by frame its alarm is the OR of
+    the single-stream detectors' alarms and its regions are theirs; its first alarm is
+    therefore never later than either stream's. Checked on flame only, smoke only, both, and
+    a balloon (neither)."""
+    p = calibrated()
+    p = replace(p, motion=replace(p.motion, smoke_threshold=6.0),  # slow smoke (the frozen
+                smoke_color=replace(p.smoke_color, channel_difference=15))  # tau and T)
+    smoke = smoke_frames(seed=seed)
+    beside = smoke_frames(seed=seed, source_x=250)  # smoke to the right of the flame
+    videos = {"flame": flame_frames(seed=seed), "smoke": smoke,
+              "both": flame_frames(seed=seed, base=beside),
+              "balloon": balloon_frames(seed=seed)}
+    expected = {"flame": (True, False), "smoke": (False, True), "both": (True, True),
+                "balloon": (False, False)}
+    for name, frames in videos.items():
+        qb, fl, sm = QuickBlaze(p), mongkol_detector(p), anton_detector(p)
+        alarms: dict = {"qb": [], "flame": [], "smoke": []}
+        for f in frames:
+            r, rf, rs = qb.step(f), fl.step(f), sm.step(f)
+            assert r.alarm == (rf.alarm or rs.alarm), name
+            assert r.regions == rf.regions + rs.regions, name
+            for k, res in (("qb", r), ("flame", rf), ("smoke", rs)):
+                alarms[k].append(res.alarm)
+        assert (any(alarms["flame"]), any(alarms["smoke"])) == expected[name], name
+        firsts = [i for i in (_first(alarms["flame"]), _first(alarms["smoke"])) if i is not None]
+        assert _first(alarms["qb"]) == (min(firsts) if firsts else None), name
 
 
 def test_bad_frames():
@@ -206,8 +264,6 @@ def test_region_tracker_labels_inside_the_bounding_rectangle():
 
 
 def test_region_ids_follow_the_whole_frame_label_order():
-    import cv2
-
     rng = np.random.default_rng(3)
     for _ in range(50):
         m = cv2.dilate((rng.random((120, 160)) < 0.01).astype(np.uint8), np.ones((2, 2)))

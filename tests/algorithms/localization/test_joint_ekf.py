@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from algorithms.errors import ValidationError
+from algorithms.geometry import matrix_from_euler_zyx
 from algorithms.localization.filterpy_ekf import FilterpyJointEkf
 from algorithms.localization.joint_ekf import (
     CameraMount,
@@ -12,7 +13,6 @@ from algorithms.localization.joint_ekf import (
     inverse_measurement,
     measure,
     measurement_jacobian,
-    rotation_zyx,
     transition,
     transition_jacobian,
     undistort_box,
@@ -28,7 +28,7 @@ def random_state(rng):
     x = np.zeros(12)
     x[6:9] = rng.normal(0, 1, 3)
     x[9:12] = [rng.normal(0, 0.1), rng.normal(0, 0.1), rng.uniform(-3, 3)]
-    r = rotation_zyx(*x[9:12])
+    r = matrix_from_euler_zyx(*x[9:12])
     x[0:3] = x[6:9] + r @ np.array([rng.uniform(3, 8), rng.uniform(-1, 1), rng.uniform(-1, 0.5)])
     x[3:6] = rng.normal(0, 1, 3)
     return x
@@ -89,7 +89,7 @@ def synthetic_flight(seconds=10.0, noise=0.0, seed=0):
         v = 1.0 * (1 + noise * rng.normal())
         nav.append(NavdataSample(t, 0.0, 0.0, yaw, 1.0, v, 0.0, 0.0))
         if k % 10 == 0:
-            r = rotation_zyx(0, 0, yaw)
+            r = matrix_from_euler_zyx(0, 0, yaw)
             rel = r.T @ (target - pos)
             x = np.zeros(12)
             x[0:3] = target

@@ -1,6 +1,8 @@
 """Ellipsoid fits of 6.2.4: Li & Griffiths direct fit, Eberly distances, MSAC."""
 
 import doctest
+import importlib
+import pkgutil
 
 import numpy as np
 import pytest
@@ -11,7 +13,6 @@ from algorithms.reconstruction import ellipsoid as ellipsoid_module
 from algorithms.reconstruction.ellipsoid import (
     DirectFitParams,
     EllipsoidFit,
-    FitFailure,
     FitMethod,
     MsacParams,
     closest_points_on_ellipsoid,
@@ -21,6 +22,7 @@ from algorithms.reconstruction.ellipsoid import (
     msac_iterations,
     orthogonal_distance,
 )
+from algorithms.results import FitFailure
 from algorithms.types import Ellipsoid
 
 FRUIT_A = (0.089, 0.051, 0.051)  # Table 6.1, semi-axes in metres
@@ -354,7 +356,8 @@ def test_fit_ellipsoid_dispatches():
     assert fit_ellipsoid(pts).method == "direct"
     fit = fit_ellipsoid(pts, "msac", params=MsacParams(iterations=30), rng=0)
     assert fit.method == FitMethod.MSAC
-    with pytest.raises(ValidationError, match="unknown ellipsoid fit 'lm'; available: direct"):
+    with pytest.raises(ValidationError, match="fit_ellipsoid.method: expected a FitMethod or one "
+                       "of 'direct', 'msac', got 'lm'"):
         fit_ellipsoid(pts, "lm")
     with pytest.raises(ValidationError, match="rng: the 'msac' fit needs"):
         fit_ellipsoid(pts, FitMethod.MSAC)
@@ -369,5 +372,11 @@ def test_msac_iterations_formula():
 
 
 def test_docstring_examples():
-    failed, _ = doctest.testmod(ellipsoid_module, extraglobs={"np": np})
-    assert failed == 0
+    # the package's modules (doctest.testmod of the package itself skips re-exported names)
+    attempted = 0
+    for info in pkgutil.iter_modules(ellipsoid_module.__path__):
+        module = importlib.import_module(f"{ellipsoid_module.__name__}.{info.name}")
+        failed, tried = doctest.testmod(module, extraglobs={"np": np})
+        assert failed == 0, info.name
+        attempted += tried
+    assert attempted >= 4  # orthogonal_distance's and msac_iterations' examples

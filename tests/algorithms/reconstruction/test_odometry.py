@@ -13,8 +13,10 @@ import cv2
 import numpy as np
 import pytest
 
-from algorithms.errors import EstimationFailure, ValidationError
+from algorithms.errors import ValidationError
+from algorithms.geometry import transform_from_twist, twist_from_transform
 from algorithms.reconstruction.odometry import (
+    CameraTrackingParams,
     DvoFrame,
     DvoParams,
     DvoResiduals,
@@ -23,7 +25,6 @@ from algorithms.reconstruction.odometry import (
     OdometryEngine,
     Open3dMethod,
     Open3dOdometryParams,
-    TrackerParams,
     dvo_odometry,
     dvo_residual_images,
     gaussian_entropy,
@@ -32,7 +33,7 @@ from algorithms.reconstruction.odometry import (
     prepare_frame,
     track_sequence,
 )
-from algorithms.reconstruction.posegraph import se3_exp, se3_log
+from algorithms.results import FitFailure
 from algorithms.types import CameraIntrinsics, RGBDFrame
 from recordings.tum import TumRgbdSequence
 
@@ -52,7 +53,8 @@ _PHASE = _rng.uniform(0, 2 * np.pi, 16)
 _PLANES = [((0, 0, 1.0), 2.6), ((0, 1.0, 0), 0.9), ((1.0, 0, 0), -1.3), ((1.0, 0, 0), 1.5),
            ((0, 1.0, 0), -1.0)]
 _BOX = (np.array([-0.15, 0.05, 1.35]), np.array([0.35, 0.55, 1.8]))
-MOTION = se3_exp([0.01, -0.02, 0.005, 0.02, -0.01, 0.015])   # world_from_camera of frame 1
+# world_from_camera of frame 1
+MOTION = transform_from_twist([0.01, -0.02, 0.005, 0.02, -0.01, 0.015])
 
 
 def _render(world_from_camera, *, occluder=None, brighten=None):
@@ -97,7 +99,7 @@ def _synthetic():
 
 def _errors(estimate, truth):
     """(translation mm, rotation deg) of ``truth^-1 estimate``."""
-    e = se3_log(np.linalg.inv(truth) @ estimate)
+    e = twist_from_transform(np.linalg.inv(truth) @ estimate)
     return float(np.linalg.norm(e[3:]) * 1000), float(np.degrees(np.linalg.norm(e[:3])))
 
 
@@ -131,28 +133,61 @@ def _load_icl(folder: Path, n: int = 5):
     return frames, poses
 
 
-@pytest.fixture
-def tum(shared_data):
+def _tum_folder(shared_data):
     folder = shared_data / "rgbd" / "tum_fr1_desk_9f"
     if not folder.is_dir():
         pytest.skip(f"{folder} not found")
-    return _load_tum(folder)
+    return folder
+
+
+def _icl_folder(shared_data):
+    folder = shared_data / "rgbd" / "iclnuim_aug_livingroom1_clean_211f_open3d"
+    if not folder.is_dir():
+        pytest.skip(f"{folder} not found")
+    return folder
+
+
+@pytest.fixture
+def tum(shared_data):
+    return _load_tum(_tum_folder(shared_data))
 
 
 @pytest.fixture
 def icl(shared_data):
-    folder = shared_data / "rgbd" / "iclnuim_aug_livingroom1_clean_211f_open3d"
-    if not folder.is_dir():
-        pytest.skip(f"{folder} not found")
-    return _load_icl(folder)
+    return _load_icl(_icl_folder(shared_data))
 
 
 def _pair_errors(frames, poses, odometry):
     out = []
     for i in range(len(frames) - 1):
         res = odometry(frames[i], frames[i + 1])
+        assert not isinstance(res, FitFailure), (i, res)
         out.append(_errors(res.target_from_source, np.linalg.inv(poses[i + 1]) @ poses[i]))
     return np.array(out)
+
+
+@functools.cache
+def _open3d_reference(folder: Path, load):
+    """Open3D's hybrid RGB-D odometry (the baseline, Open3D's defaults) run here on the same
+    frames: per-pair (mm, deg) errors and the chained ``world_from_camera`` poses."""
+    frames, poses = load(folder)
+    errors, chained = [], [poses[0]]
+    for i, (a, b) in enumerate(zip(frames, frames[1:])):
+        res = open3d_odometry(a, b)
+        assert not isinstance(res, FitFailure), (i, res)
+        errors.append(_errors(res.target_from_source, np.linalg.inv(poses[i + 1]) @ poses[i]))
+        chained.append(chained[-1] @ np.linalg.inv(res.target_from_source))
+    return np.array(errors), chained
+
+
+@pytest.fixture
+def tum_open3d(shared_data):
+    return _open3d_reference(_tum_folder(shared_data), _load_tum)
+
+
+@pytest.fixture
+def icl_open3d(shared_data):
+    return _open3d_reference(_icl_folder(shared_data), _load_icl)
 
 
 # --------------------------------------------------------------------------------------------
@@ -220,11 +255,11 @@ def test_prepared_frames_match_raw_frames_and_tuples():
 
 def test_initial_estimate_is_used():
     a, _ = _synthetic()
-    big = se3_exp([0.0, 0.12, 0.0, 0.15, 0.0, 0.05])      # 7 degrees and 16 cm: too far
+    big = transform_from_twist([0.0, 0.12, 0.0, 0.15, 0.0, 0.05])  # 7 degrees and 16 cm: too far
     truth = np.linalg.inv(big)
     b = _frame(big, 0.1)
     assert _errors(dvo_odometry(a, b).target_from_source, truth)[0] > 50
-    near = truth @ se3_exp([0.01, 0.01, 0.0, 0.01, 0.01, 0.0])
+    near = truth @ transform_from_twist([0.01, 0.01, 0.0, 0.01, 0.01, 0.0])
     assert _errors(dvo_odometry(a, b, init=near).target_from_source, truth)[0] < 0.2
 
 
@@ -269,18 +304,19 @@ def test_gaussian_dof_gives_unit_weights():
 # --------------------------------------------------------------------------------------------
 
 
-def test_source_without_depth_raises_estimation_failure():
+def test_source_without_depth_is_a_failure():
     a, b = _synthetic()
     empty = RGBDFrame(a.t_s, a.rgb, np.zeros_like(a.depth_m), K)
-    with pytest.raises(EstimationFailure, match="valid depth"):
-        dvo_odometry(empty, b)
+    res = dvo_odometry(empty, b)
+    assert isinstance(res, FitFailure) and not res
+    assert res.method == "dvo" and res.points == 0 and "valid depth" in res.reason
 
 
 def test_target_without_depth_fails_with_depth_term_but_not_without():
     a, b = _synthetic()
     empty = RGBDFrame(b.t_s, b.rgb, np.zeros_like(b.depth_m), K)
-    with pytest.raises(EstimationFailure, match="no valid correspondences"):
-        dvo_odometry(a, empty)
+    failure = dvo_odometry(a, empty)
+    assert isinstance(failure, FitFailure) and "no valid correspondences" in failure.reason
     res = dvo_odometry(a, empty, params=DvoParams(residuals=DvoResiduals.INTENSITY))
     assert _errors(res.target_from_source, TRUE_T)[0] < 0.5
 
@@ -342,7 +378,7 @@ def test_bad_open3d_and_keyframe_params_name_the_field():
     with pytest.raises(ValidationError, match="loop_window"):
         KeyframeParams(loop_window=-1)
     with pytest.raises(ValidationError, match="engine"):
-        TrackerParams(engine="orb")
+        CameraTrackingParams(engine="orb")
 
 
 def test_intensity_from_rgb_uses_bt601_weights():
@@ -362,19 +398,25 @@ def test_intensity_from_rgb_uses_bt601_weights():
 # --------------------------------------------------------------------------------------------
 
 
-def test_icl_pairs_are_accurate(icl):
+def test_icl_pairs_are_accurate(icl, icl_open3d):
+    """Noise-free ICL-NUIM pairs: DVO within 0.5 mm and 0.05 deg of the truth on every pair,
+    and closer than Open3D's hybrid odometry on the same pairs."""
     frames, poses = icl
     err = _pair_errors(frames, poses, dvo_odometry)
-    # Open3D's hybrid odometry: 1.6-1.9 mm on these pairs (rgbd-notes section 2)
+    o3d_err, _ = icl_open3d
     assert np.all(err[:, 0] < 0.5) and np.all(err[:, 1] < 0.05)
+    assert np.all(err[:, 0] < o3d_err[:, 0]), (err, o3d_err)
 
 
-def test_tum_pairs_are_as_accurate_as_open3d(tum):
+def test_tum_pairs_are_as_accurate_as_open3d(tum, tum_open3d):
+    """TUM fr1/desk pairs against motion capture: DVO's mean and worst translation error and
+    its mean rotation error are no larger than Open3D's hybrid odometry's on the same pairs."""
     frames, poses = tum
     err = _pair_errors(frames, poses, dvo_odometry)
-    # Open3D's hybrid odometry: 3.1 mm mean (2.2-5.8), 0.30-0.40 deg (rgbd-notes section 2)
-    assert err[:, 0].mean() < 3.1 and err[:, 0].max() < 5.8
-    assert err[:, 1].mean() < 0.35
+    o3d_err, _ = tum_open3d
+    assert err[:, 0].mean() <= o3d_err[:, 0].mean(), (err, o3d_err)
+    assert err[:, 0].max() <= o3d_err[:, 0].max(), (err, o3d_err)
+    assert err[:, 1].mean() <= o3d_err[:, 1].mean(), (err, o3d_err)
 
 
 def test_open3d_baseline_shares_the_convention(tum):
@@ -397,8 +439,10 @@ def test_open3d_baseline_shares_the_convention(tum):
 
 
 def _ate_mm(trajectory, poses):
-    """RMSE of positions after a rigid (Umeyama, no scale) alignment, mm."""
-    p = np.asarray(trajectory.positions_m)
+    """RMSE of positions after a rigid (Umeyama, no scale) alignment, mm; ``trajectory`` is a
+    Trajectory or a list of (4, 4) ``world_from_camera``."""
+    p = (np.array([g[:3, 3] for g in trajectory]) if isinstance(trajectory, list)
+         else np.asarray(trajectory.positions_m))
     q = np.array([g[:3, 3] for g in poses])
     pm, qm = p.mean(0), q.mean(0)
     u, _, vt = np.linalg.svd((p - pm).T @ (q - qm))
@@ -407,20 +451,22 @@ def _ate_mm(trajectory, poses):
     return float(np.sqrt(np.mean(np.sum(((p - pm) @ r.T + qm - q) ** 2, 1))) * 1000)
 
 
-def test_track_sequence_on_tum(tum):
+def test_track_sequence_on_tum(tum, tum_open3d):
+    """DVO's tracked trajectory has a lower ATE than Open3D's hybrid odometry chained over the
+    same frames."""
     frames, poses = tum
     res = track_sequence(frames, world_from_camera0=poses[0])
     assert res.keyframes[0] == 0 and len(res.trajectory) == len(frames)
     np.testing.assert_allclose(res.trajectory.pose(0).matrix, poses[0], atol=1e-9)
     assert res.odometry[0] is None and all(r is not None for r in res.odometry[1:])
     assert not res.failures
-    # Open3D's chained hybrid odometry: ATE 3.2 mm on these frames (rgbd-notes section 2)
-    assert _ate_mm(res.trajectory, poses) < 3.2
+    _, o3d_chain = tum_open3d
+    assert _ate_mm(res.trajectory, poses) < _ate_mm(o3d_chain, poses)
 
 
-def test_keyframes_loop_edges_and_graph(tum):
+def test_keyframes_loop_edges_and_graph(tum, tum_open3d):
     frames, poses = tum
-    params = TrackerParams(keyframes=KeyframeParams(max_translation_m=0.03))
+    params = CameraTrackingParams(keyframes=KeyframeParams(max_translation_m=0.03))
     res = track_sequence(frames, params=params, world_from_camera0=poses[0])
     assert len(res.keyframes) >= 3
     kinds = [e.kind for e in res.edges]
@@ -435,14 +481,15 @@ def test_keyframes_loop_edges_and_graph(tum):
                   @ res.odometry_trajectory.pose(i).matrix)
         after = np.linalg.inv(res.trajectory.pose(kf).matrix) @ res.trajectory.pose(i).matrix
         np.testing.assert_allclose(after, before, atol=1e-6)
-    assert _ate_mm(res.trajectory, poses) < 3.2
+    _, o3d_chain = tum_open3d
+    assert _ate_mm(res.trajectory, poses) < _ate_mm(o3d_chain, poses)
 
 
 def test_entropy_rule_starts_keyframes():
     a, b = _synthetic()
     c = _frame(MOTION @ MOTION, 2 / 30)
-    tracker = DvoTracker(TrackerParams(keyframes=KeyframeParams(min_entropy_ratio=1.0,
-                                                                max_translation_m=math.inf)))
+    tracker = DvoTracker(CameraTrackingParams(keyframes=KeyframeParams(
+        min_entropy_ratio=1.0, max_translation_m=math.inf)))
     steps = [tracker.step(f) for f in (a, b, c)]
     assert [s.is_keyframe for s in steps] == [True, False, steps[2].entropy_ratio < 1.0]
     assert steps[1].entropy_ratio == 1.0 and steps[1].keyframe == 0
@@ -460,7 +507,7 @@ def test_tracker_survives_a_frame_without_depth():
 
 def test_open3d_engine_runs_the_same_pipeline():
     a, b = _synthetic()
-    params = TrackerParams(open3d=Open3dOdometryParams(method="tensor_point_to_plane"))
+    params = CameraTrackingParams(open3d=Open3dOdometryParams(method="tensor_point_to_plane"))
     res = track_sequence([a, b], params=params, engine="open3d")
     assert res.odometry[1].engine == "open3d-tensor_point_to_plane"
     assert _errors(res.trajectory.pose(1).matrix, MOTION)[0] < 2.0

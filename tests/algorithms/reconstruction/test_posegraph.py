@@ -1,88 +1,15 @@
-"""SE(3) maps and keyframe pose-graph optimisation."""
+"""Keyframe pose-graph optimisation."""
 
 import math
 
-import cv2
 import numpy as np
 import pytest
 
 from algorithms.errors import ValidationError
-from algorithms.reconstruction.posegraph import (
-    PoseGraphEdge,
-    PoseGraphParams,
-    adjoint,
-    optimize_pose_graph,
-    se3_exp,
-    se3_log,
-    skew,
-)
+from algorithms.geometry import transform_from_twist
+from algorithms.reconstruction.posegraph import PoseGraphEdge, PoseGraphParams, optimize_pose_graph
 
 INV = np.linalg.inv
-
-
-# --------------------------------------------------------------------------------------------
-# SE(3)
-# --------------------------------------------------------------------------------------------
-
-
-def _twists(rng, n=600):
-    xi = rng.normal(size=(n, 6))
-    xi[:100, :3] *= 1e-7                                  # tiny rotations (series branch)
-    xi[100:200, :3] *= 1e-3
-    axes = xi[200:300, :3] / np.linalg.norm(xi[200:300, :3], axis=1, keepdims=True)
-    xi[200:300, :3] = axes * (math.pi - rng.uniform(1e-9, 2e-3, (100, 1)))   # near pi
-    norms = np.linalg.norm(xi[300:, :3], axis=1, keepdims=True)
-    xi[300:, :3] *= np.minimum(1.0, 3.0 / norms)          # keep |omega| < pi
-    return xi
-
-
-def test_exp_log_round_trip():
-    rng = np.random.default_rng(483)
-    xi = _twists(rng)
-    g = se3_exp(xi)
-    np.testing.assert_allclose(se3_log(g), xi, atol=1e-9)
-    np.testing.assert_allclose(se3_exp(se3_log(g)), g, atol=1e-12)
-    # single-twist call matches the batch
-    np.testing.assert_allclose(se3_exp(xi[450]), g[450], atol=1e-15)
-    np.testing.assert_allclose(se3_log(g[450]), xi[450], atol=1e-12)
-
-
-def test_exp_is_rodrigues_and_v_matrix():
-    rng = np.random.default_rng(1)
-    for xi in rng.normal(size=(20, 6)):
-        g = se3_exp(xi)
-        r, _ = cv2.Rodrigues(xi[:3])
-        np.testing.assert_allclose(g[:3, :3], r, atol=1e-12)
-        theta = np.linalg.norm(xi[:3])
-        w = skew(xi[:3])
-        v = (np.eye(3) + (1 - math.cos(theta)) / theta**2 * w
-             + (theta - math.sin(theta)) / theta**3 * w @ w)
-        np.testing.assert_allclose(g[:3, 3], v @ xi[3:], atol=1e-12)
-        np.testing.assert_array_equal(g[3], [0, 0, 0, 1])
-    np.testing.assert_array_equal(se3_exp(np.zeros(6)), np.eye(4))
-    np.testing.assert_array_equal(se3_exp([0, 0, 0, 1, 2, 3])[:3, 3], [1, 2, 3])
-
-
-def test_exp_of_a_half_turn_and_its_log():
-    g = se3_exp([math.pi, 0, 0, 0, 0, 1.0])
-    np.testing.assert_allclose(g[:3, :3], np.diag([1.0, -1.0, -1.0]), atol=1e-15)
-    np.testing.assert_allclose(np.abs(se3_log(g)), [math.pi, 0, 0, 0, 0, 1.0], atol=1e-12)
-
-
-def test_adjoint_moves_twists_between_frames():
-    rng = np.random.default_rng(2)
-    g = se3_exp(rng.normal(size=6))
-    d = 0.3 * rng.normal(size=6)
-    np.testing.assert_allclose(g @ se3_exp(d) @ INV(g), se3_exp(adjoint(g) @ d), atol=1e-12)
-
-
-def test_se3_input_validation():
-    with pytest.raises(ValidationError, match="xi"):
-        se3_exp(np.zeros(5))
-    with pytest.raises(ValidationError, match="NaN"):
-        se3_exp([0, 0, np.nan, 0, 0, 0])
-    with pytest.raises(ValidationError, match="g"):
-        se3_log(np.eye(3))
 
 
 # --------------------------------------------------------------------------------------------
@@ -95,15 +22,15 @@ def _circle(n=24, radius=2.0):
     out = []
     for k in range(n):
         a = 2 * math.pi * k / n
-        out.append(se3_exp([0, a, 0, radius * math.cos(a), 0.1 * math.sin(3 * a),
-                            radius * math.sin(a)]))
+        out.append(transform_from_twist([0, a, 0, radius * math.cos(a), 0.1 * math.sin(3 * a),
+                                         radius * math.sin(a)]))
     return np.array(out)
 
 
 def _edge(truth, s, t, info, noise=None, kind="odometry"):
     z = INV(truth[t]) @ truth[s]                         # target_from_source
     if noise is not None:
-        z = se3_exp(noise) @ z
+        z = transform_from_twist(noise) @ z
     return PoseGraphEdge(s, t, z, info, kind=kind)
 
 

@@ -17,13 +17,14 @@ import pytest
 
 from algorithms.errors import ValidationError
 from algorithms.reconstruction.sift_fit import (
+    METHOD,
     PenaltyForm,
     SiftFit,
-    SiftFitFailure,
     SiftFitParams,
     _DescriptorSpline,
     fit_sift_differences,
 )
+from algorithms.results import FitFailure
 from algorithms.segmentation.dsift import DenseSiftParams, dense_sift
 from algorithms.types import CameraIntrinsics, Ellipsoid, Pose
 
@@ -318,7 +319,8 @@ def test_descriptor_spline_reproduces_dense_sift_on_its_grid(scene):
 
 def test_empty_mask_is_a_failure(scene):
     result = scene.fit(scene.truth, mask=np.zeros_like(scene.mask_a))
-    assert isinstance(result, SiftFitFailure) and not result
+    assert isinstance(result, FitFailure) and not result
+    assert result.method == METHOD and result.points == 0
     assert "0 usable fruit pixel" in result.reason
 
 
@@ -341,7 +343,7 @@ def test_mask_pixels_on_the_border_have_no_descriptor(scene):
 def test_ellipsoid_no_ray_meets_is_a_failure(scene):
     far = Ellipsoid(scene.truth.center + [0.5, 0, 0], scene.truth.semi_axes, scene.truth.rotation)
     result = scene.fit(far)
-    assert isinstance(result, SiftFitFailure)
+    assert isinstance(result, FitFailure) and result.points > 0
     assert "none of the" in result.reason and "meets the initial ellipsoid" in result.reason
     behind = Ellipsoid([0.0, 0.0, -1.0], scene.truth.semi_axes)
     assert not scene.fit(behind)

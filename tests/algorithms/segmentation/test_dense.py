@@ -1,7 +1,9 @@
 """Dense segmentation on small synthetic images: same colour, different texture."""
 
+import cv2
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from algorithms.errors import ValidationError
 from algorithms.segmentation.baselines import ColorBackprojection, SparseKeypoints
@@ -130,12 +132,30 @@ def test_texture_decides_where_colour_fails(tmp_path):
         DenseSegmenter.load(tmp_path / "none.npz")
 
 
+def _closing(mask, size):
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    return cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, k).astype(bool)
+
+
 def test_sparse_keypoint_baseline_runs_and_masks_are_closed():
+    """Closed: each mask equals its own closing with the method's structuring element (closing
+    is idempotent), so it has no hole at all here; and it finds the fruit."""
     train = [textured(s) for s in range(4)]
     sk = SparseKeypoints().fit(*zip(*train))
-    im, m = textured(50)
-    pred = sk.predict(im)
-    assert pred.shape == m.shape and pred.dtype == bool
+    size = sk.params.close_px
+    for seed in (50, 51):
+        im, m = textured(seed)
+        pred = sk.predict(im)
+        assert pred.shape == m.shape and pred.dtype == bool
+        assert score_frames([pred], [m]).hit_rate == 1.0
+        assert np.array_equal(_closing(pred, size), pred), seed
+        holes = ndimage.binary_fill_holes(pred) & ~pred
+        assert not holes.any(), seed
+        # the check has teeth: a one-pixel hole inside the mask is not closed
+        ys, xs = np.nonzero(ndimage.binary_erosion(pred, iterations=3))
+        punched = pred.copy()
+        punched[ys[len(ys) // 2], xs[len(xs) // 2]] = False
+        assert not np.array_equal(_closing(punched, size), punched)
 
 
 def test_scores_define_hits_misses_and_false_alarms():

@@ -9,9 +9,10 @@ from skimage.segmentation import quickshift as skimage_quickshift
 from skimage.transform import resize
 from skimage.util import img_as_float
 
+from algorithms.colour import skimage_lab_from_rgb
 from algorithms.errors import ValidationError
 from algorithms.segmentation import quickshift as qs
-from algorithms.segmentation.quickshift import quickshift, quickshift_features, srgb_to_lab
+from algorithms.segmentation.quickshift import quickshift, quickshift_features
 from algorithms.segmentation.superpixels import SuperpixelParams, superpixels
 
 
@@ -87,12 +88,12 @@ def test_lab_is_skimage_bit_for_bit():
     img = rng.integers(0, 256, (64, 64, 3), dtype=np.uint8)
     img[0, :, :] = np.arange(64)[:, None] * 4  # greys, including the dark linear segment
     img[1, :, :] = np.arange(192, 256)[:, None]
-    np.testing.assert_array_equal(srgb_to_lab(img), rgb2lab(img_as_float(img)))
+    np.testing.assert_array_equal(skimage_lab_from_rgb(img), rgb2lab(img_as_float(img)))
 
 
 def test_chunks_and_threads_do_not_change_the_densities():
     img = blobs(6, 90, 50)
-    f = np.ascontiguousarray((srgb_to_lab(img) * 0.5).transpose(2, 0, 1))
+    f = np.ascontiguousarray((skimage_lab_from_rgb(img) * 0.5).transpose(2, 0, 1))
     noise = np.random.default_rng(0).normal(scale=qs.NOISE_SCALE, size=img.shape[:2])
     one = qs._densities(f, noise, -0.125, 6, 1)
     for n_chunks in (2, 3, 7, 90):

@@ -3,9 +3,9 @@ import pytest
 
 from algorithms.errors import ValidationError
 from algorithms.tracking.camshift import (
+    CamshiftParams,
     CamshiftTracker,
     Phase,
-    TrackerParams,
     bhattacharyya,
     hs_histogram,
 )
@@ -56,7 +56,7 @@ def test_tracks_suspends_and_redetects():
 
 
 def test_similarity_functions():
-    p = TrackerParams()
+    p = CamshiftParams()
     rng = np.random.default_rng(1)
     hsv = np.zeros((10, 10, 3), np.uint8)
     hsv[..., 0] = 10
