@@ -14,13 +14,14 @@ z-up world whose x axis is north and y axis west, and the FLU body (x forward, y
 With ``F = diag(1, -1, -1)``, ``R_ned_frd = F R_world_body F``, so roll is unchanged and pitch and
 yaw change sign; vectors ``(x, y, z)`` become ``(x, -y, -z)``.
 
-Time: ``time_source="log"`` (default) uses the log's receive time stamps, which survive an
-autopilot reboot; ``"boot"`` uses ``time_boot_ms``, exact to the millisecond, and raises if the
-autopilot rebooted inside the log (``time_boot_ms`` goes back).
+Time (:class:`TimeSource`): ``time_source="log"`` (default) uses the log's receive time stamps,
+which survive an autopilot reboot; ``"boot"`` uses ``time_boot_ms``, exact to the millisecond, and
+raises if the autopilot rebooted inside the log (``time_boot_ms`` goes back).
 """
 
 from __future__ import annotations
 
+import enum
 import math
 import os
 import struct
@@ -28,16 +29,17 @@ from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import coerce_enum
 from algorithms.types import NavdataSample, navdata_array
 from recordings.atomic import atomic_path
 from recordings.errors import RecordingFormatError
 
-__all__ = ["MavlinkNavdata", "read_mavlink_navdata", "write_mavlink_log"]
+__all__ = ["MavlinkNavdata", "TimeSource", "read_mavlink_navdata", "write_mavlink_log"]
 
 _MAV_TYPE_QUADROTOR = 2
 _MAV_AUTOPILOT_GENERIC = 0
@@ -138,7 +140,7 @@ class MavlinkNavdata:
     ----------
     samples : list of NavdataSample
         One per ``ATTITUDE`` message with a velocity estimate around it; ``t_s`` relative to
-        ``t0_unix_s`` (log time) or to boot (``time_source="boot"``).
+        ``t0_unix_s`` (log time) or to boot (``TimeSource.BOOT``).
     t0_unix_s : float
         Log time of ``t_s = 0``.
     system_id : int
@@ -178,8 +180,19 @@ def _interp(t_query: NDArray, t: NDArray, v: NDArray, max_gap_s: float) -> tuple
     return (1 - w) * v[lo] + w * v[hi], valid
 
 
+class TimeSource(enum.StrEnum):
+    """Which clock :func:`read_mavlink_navdata` stamps the samples with."""
+
+    #: The log's receive time stamps (8 bytes before each packet); they survive an autopilot
+    #: reboot. ``t_s`` counts from ``t0_unix_s``.
+    LOG = "log"
+    #: The autopilot's ``time_boot_ms``, exact to the millisecond; an autopilot reboot inside the
+    #: log (the clock going back) is an error. ``t_s`` counts from boot.
+    BOOT = "boot"
+
+
 def read_mavlink_navdata(path: str | os.PathLike[str], *,
-                         time_source: Literal["log", "boot"] = "log",
+                         time_source: TimeSource | str = TimeSource.LOG,
                          t0_unix_s: float | None = None, system_id: int | None = None,
                          max_gap_s: float = 2.0) -> MavlinkNavdata:
     """Read navdata samples from a ``.tlog`` written by the testbed or by a real ground station.
@@ -187,8 +200,8 @@ def read_mavlink_navdata(path: str | os.PathLike[str], *,
     Parameters
     ----------
     path : path
-    time_source : {"log", "boot"}
-        See the module docstring.
+    time_source : TimeSource
+        See the module docstring (``"log"`` and ``"boot"`` are accepted).
     t0_unix_s : float, optional
         Log time of ``t_s = 0``; by default the first message of the vehicle.
     system_id : int, optional
@@ -207,8 +220,7 @@ def read_mavlink_navdata(path: str | os.PathLike[str], *,
     path = Path(path)
     if not path.is_file():
         raise RecordingFormatError(f"{path}: no such MAVLink log")
-    if time_source not in ("log", "boot"):
-        raise ValueError(f"time_source must be 'log' or 'boot', got {time_source!r}")
+    time_source = coerce_enum("read_mavlink_navdata.time_source", time_source, TimeSource)
     os.environ.setdefault("MAVLINK20", "1")
     conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega", robust_parsing=True)
     rows: dict[str, list[tuple]] = {"ATTITUDE": [], "LOCAL_POSITION_NED": [], "ALTITUDE": [],
@@ -256,12 +268,12 @@ def read_mavlink_navdata(path: str | os.PathLike[str], *,
     reboots = int(np.sum(np.diff(boot_ms) < -1000)) if len(att) > 1 else 0
 
     def clock(entries: list[tuple[float, Any]]) -> NDArray[np.float64]:
-        if time_source == "log":
+        if time_source is TimeSource.LOG:
             return np.array([ts for ts, _ in entries], dtype=np.float64)
         return np.array([m.time_boot_ms / 1000.0 if hasattr(m, "time_boot_ms")
                          else m.time_usec / 1e6 for _, m in entries], dtype=np.float64)
 
-    if time_source == "boot" and reboots:
+    if time_source is TimeSource.BOOT and reboots:
         raise RecordingFormatError(f"{path}: the autopilot rebooted {reboots} time(s) inside the "
                                    "log (ATTITUDE.time_boot_ms goes back); use time_source='log'")
     t_att = clock(att)
@@ -293,9 +305,9 @@ def read_mavlink_navdata(path: str | os.PathLike[str], *,
                 break
 
     if t0_unix_s is None:
-        t0 = float(t_att[0]) if time_source == "log" else 0.0
+        t0 = float(t_att[0]) if time_source is TimeSource.LOG else 0.0
     else:
-        t0 = float(t0_unix_s) if time_source == "log" else 0.0
+        t0 = float(t0_unix_s) if time_source is TimeSource.LOG else 0.0
     yaw = ang[:, 2]
     c, s = np.cos(yaw), np.sin(yaw)
     vw = vel_alt[:, :3]
@@ -315,5 +327,5 @@ def read_mavlink_navdata(path: str | os.PathLike[str], *,
     if not samples:
         raise RecordingFormatError(f"{path}: no ATTITUDE message has a LOCAL_POSITION_NED within "
                                    f"{max_gap_s} s; cannot build navdata")
-    return MavlinkNavdata(samples, t0 if time_source == "log" else 0.0, int(system_id),
+    return MavlinkNavdata(samples, t0 if time_source is TimeSource.LOG else 0.0, int(system_id),
                           dict(mine), reboots, int(np.sum(~ok)), bad, alt_source)

@@ -19,19 +19,21 @@ logs where the drone reported no estimate.
 from __future__ import annotations
 
 import csv
+import enum
 import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
+from algorithms.checks import coerce_enum
 from algorithms.errors import ValidationError
 from algorithms.types import NavdataSample
 from recordings.atomic import atomic_path
 from recordings.errors import RecordingFormatError
 
-__all__ = ["NAVDATA_COLUMNS", "NavdataCsv", "read_navdata_csv", "write_navdata_csv"]
+__all__ = ["NAVDATA_COLUMNS", "InvalidRowPolicy", "NavdataCsv", "read_navdata_csv",
+           "write_navdata_csv"]
 
 #: (column, factor from the SI field to the file's unit, SI field)
 _COLUMNS: tuple[tuple[str, float, str], ...] = (
@@ -80,19 +82,28 @@ def write_navdata_csv(path: str | os.PathLike[str], samples: Sequence[NavdataSam
     return Path(path)
 
 
+class InvalidRowPolicy(enum.StrEnum):
+    """What :func:`read_navdata_csv` does with a row holding NaN or infinite values."""
+
+    #: Raise :class:`~recordings.errors.RecordingFormatError` naming the line and column.
+    ERROR = "error"
+    #: Skip the row (counted in :attr:`NavdataCsv.dropped_rows`).
+    DROP = "drop"
+
+
 def read_navdata_csv(path: str | os.PathLike[str], *,
-                     invalid: Literal["error", "drop"] = "error") -> NavdataCsv:
+                     invalid: InvalidRowPolicy | str = InvalidRowPolicy.ERROR) -> NavdataCsv:
     """Read a navdata CSV into SI :class:`NavdataSample` records.
 
     Parameters
     ----------
     path : path
-    invalid : {"error", "drop"}
-        What to do with a row holding NaN or infinite values.
+    invalid : InvalidRowPolicy
+        What to do with a row holding NaN or infinite values (``"error"`` and ``"drop"`` are
+        accepted).
     """
     path = Path(path)
-    if invalid not in ("error", "drop"):
-        raise ValueError(f"invalid must be 'error' or 'drop', got {invalid!r}")
+    invalid = coerce_enum("read_navdata_csv.invalid", invalid, InvalidRowPolicy)
     try:
         fh = path.open(newline="", encoding="utf-8")
     except FileNotFoundError:
@@ -130,7 +141,7 @@ def read_navdata_csv(path: str | os.PathLike[str], *,
                     bad = col
                 values.append(v / k)
             if bad is not None:
-                if invalid == "drop":
+                if invalid is InvalidRowPolicy.DROP:
                     dropped += 1
                     continue
                 raise RecordingFormatError(f"{path}:{lineno}: column {bad} is NaN or infinite "

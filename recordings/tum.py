@@ -20,17 +20,18 @@ Conversions happen here once: quaternions ``x y z w`` in the files become ``w x 
 
 from __future__ import annotations
 
+import enum
 import math
 import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import coerce_enum
 from algorithms.errors import ValidationError
 from algorithms.timing import associate
 from algorithms.types import CameraIntrinsics, RGBDFrame, Trajectory
@@ -40,6 +41,7 @@ from recordings.errors import RecordingFormatError
 __all__ = [
     "DEFAULT_DEPTH_SCALE",
     "DEFAULT_MAX_DIFF_S",
+    "MissingImagePolicy",
     "TumRgbdSequence",
     "read_tum_trajectory",
     "write_tum_rgbd",
@@ -151,6 +153,16 @@ def write_tum_trajectory(path: str | os.PathLike[str], trajectory: Trajectory, *
 # --------------------------------------------------------------------------------------------
 
 
+class MissingImagePolicy(enum.StrEnum):
+    """What :class:`TumRgbdSequence` does with a listed image that the folder lacks."""
+
+    #: Raise :class:`~recordings.errors.RecordingFormatError` naming the first missing file.
+    ERROR = "error"
+    #: Drop the image before association (counted in ``skipped_missing``), e.g. for a partial
+    #: copy of a sequence whose lists still name every frame.
+    SKIP = "skip"
+
+
 @dataclass(frozen=True)
 class _Pair:
     t_rgb: float
@@ -173,7 +185,7 @@ class TumRgbdSequence:
         Colour/depth association tolerance.
     offset_s : float
         Added to depth time stamps before association.
-    missing : {"error", "skip"}
+    missing : MissingImagePolicy
         What to do when a listed image file does not exist: raise naming the file (default), or
         drop the pair (counted in :attr:`skipped_missing`), e.g. for a partial copy of a
         sequence whose lists still name every frame.
@@ -195,7 +207,7 @@ class TumRgbdSequence:
                  intrinsics: CameraIntrinsics | None = None,
                  depth_scale: float = DEFAULT_DEPTH_SCALE,
                  max_diff_s: float = DEFAULT_MAX_DIFF_S, offset_s: float = 0.0,
-                 missing: Literal["error", "skip"] = "error") -> None:
+                 missing: MissingImagePolicy | str = MissingImagePolicy.ERROR) -> None:
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise RecordingFormatError(f"{self.folder}: not a folder (expected a TUM RGB-D "
@@ -206,11 +218,10 @@ class TumRgbdSequence:
         self.depth_scale = float(depth_scale)
         t_rgb, rgb = _read_file_list(self.folder / "rgb.txt")
         t_depth, depth = _read_file_list(self.folder / "depth.txt")
-        if missing not in ("error", "skip"):
-            raise ValueError(f"missing must be 'error' or 'skip', got {missing!r}")
+        missing = coerce_enum("TumRgbdSequence.missing", missing, MissingImagePolicy)
         have_rgb = self._existing(rgb, "rgb.txt", missing)
         have_depth = self._existing(depth, "depth.txt", missing)
-        if missing == "skip":
+        if missing is MissingImagePolicy.SKIP:
             t_rgb, rgb = t_rgb[have_rgb], [n for n, ok in zip(rgb, have_rgb) if ok]
             t_depth, depth = t_depth[have_depth], [n for n, ok in zip(depth, have_depth) if ok]
             if not rgb or not depth:
@@ -228,9 +239,10 @@ class TumRgbdSequence:
         self.groundtruth: Trajectory | None = read_tum_trajectory(gt) if gt.exists() else None
         self.intrinsics = intrinsics if intrinsics is not None else self._read_intrinsics()
 
-    def _existing(self, names: list[str], listing: str, missing: str) -> NDArray[np.bool_]:
+    def _existing(self, names: list[str], listing: str, missing: MissingImagePolicy
+                  ) -> NDArray[np.bool_]:
         have = np.array([(self.folder / n).is_file() for n in names], dtype=bool)
-        if missing == "error" and not have.all():
+        if missing is MissingImagePolicy.ERROR and not have.all():
             first = names[int(np.argmin(have))]
             raise RecordingFormatError(
                 f"{self.folder / first}: listed in {listing} but missing ({int(np.sum(~have))} of "

@@ -3,6 +3,7 @@ import math
 import numpy as np
 import pytest
 
+from algorithms.errors import ValidationError
 from algorithms.types import NavdataSample, navdata_array
 from recordings.errors import RecordingFormatError
 from recordings.mavlink import read_mavlink_navdata, write_mavlink_log
@@ -78,6 +79,9 @@ def test_missing_messages_and_garbage(tmp_path):
     p.write_bytes(data)
     with pytest.raises(RecordingFormatError, match=r"no ATTITUDE messages.*found: \['HEARTBEAT'\]"):
         read_mavlink_navdata(p)
+    with pytest.raises(ValidationError, match=r"read_mavlink_navdata.time_source: expected a "
+                       r"TimeSource or one of 'log', 'boot', got 'gps'"):
+        read_mavlink_navdata(p, time_source="gps")
     g = tmp_path / "garbage.tlog"
     g.write_bytes(bytes(range(256)) * 4)
     with pytest.raises(RecordingFormatError, match="garbage.tlog"):

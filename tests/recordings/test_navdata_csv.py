@@ -3,6 +3,7 @@ import math
 import numpy as np
 import pytest
 
+from algorithms.errors import ValidationError
 from algorithms.types import NavdataSample, navdata_array
 from recordings.errors import RecordingFormatError
 from recordings.navdata_csv import NAVDATA_COLUMNS, read_navdata_csv, write_navdata_csv
@@ -36,6 +37,9 @@ def test_header_errors(tmp_path):
         read_navdata_csv(p)
     with pytest.raises(RecordingFormatError, match="file not found"):
         read_navdata_csv(tmp_path / "nope.csv")
+    with pytest.raises(ValidationError, match=r"read_navdata_csv.invalid: expected an "
+                       r"InvalidRowPolicy or one of 'error', 'drop', got 'skip'"):
+        read_navdata_csv(tmp_path / "nope.csv", invalid="skip")
 
 
 def test_nan_rows_error_or_drop(tmp_path):

@@ -4,6 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
+from algorithms.errors import ValidationError
 from algorithms.types import CameraIntrinsics, Pose, RGBDFrame, Trajectory
 from recordings.errors import RecordingFormatError
 from recordings.tum import (
@@ -50,14 +51,18 @@ def test_round_trip(tmp_path):
                                    atol=1e-8)
 
 
-def test_trajectory_file_is_tum_and_evo_reads_it(tmp_path):
+def test_trajectory_file_is_tum(tmp_path):
     _, truth = make_frames()
     path = write_tum_trajectory(tmp_path / "traj.txt", truth)
     line = path.read_text().splitlines()[3].split()
     q_xyzw = np.array(line[4:], dtype=float)
     np.testing.assert_allclose(q_xyzw, np.roll(truth.orientations_wxyz[0], -1), atol=1e-9)
-    from evo.tools import file_interface
 
+
+def test_evo_reads_the_trajectory_file(tmp_path):
+    file_interface = pytest.importorskip("evo.tools.file_interface")
+    _, truth = make_frames()
+    path = write_tum_trajectory(tmp_path / "traj.txt", truth)
     traj = file_interface.read_tum_trajectory_file(str(path))
     np.testing.assert_allclose(traj.positions_xyz, truth.positions_m, atol=1e-9)
     np.testing.assert_allclose(np.abs(np.sum(traj.orientations_quat_wxyz
@@ -70,6 +75,14 @@ def test_association_with_offset_depth(tmp_path):
     assert len(TumRgbdSequence(tmp_path / "s")) == 5
     with pytest.raises(RecordingFormatError, match=r"rgb.txt.*within 0.01 s.*depth.txt"):
         TumRgbdSequence(tmp_path / "s", max_diff_s=0.01)
+
+
+def test_missing_policy_is_validated(tmp_path):
+    frames, _ = make_frames(2)
+    write_tum_rgbd(tmp_path / "s", frames)
+    with pytest.raises(ValidationError, match=r"TumRgbdSequence.missing: expected a "
+                       r"MissingImagePolicy or one of 'error', 'skip', got 'drop'"):
+        TumRgbdSequence(tmp_path / "s", missing="drop")
 
 
 def test_missing_rgb_txt_names_the_file(tmp_path):
