@@ -28,7 +28,6 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from algorithms.types import euler_zyx_from_matrix, matrix_from_euler_zyx
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
 
@@ -39,8 +38,6 @@ __all__ = [
     "ArDroneParams",
     "FirmwareState",
     "add_ardrone",
-    "euler_zyx_from_matrix",
-    "matrix_from_euler_zyx",
 ]
 
 
@@ -119,6 +116,14 @@ class ArDroneParams:
                     control_yaw_rad_s=math.radians(200.0))
         base.update(kwargs)
         return cls(**base)  # type: ignore[arg-type]
+
+    @classmethod
+    def presets(cls) -> dict[str, ArDroneParams]:
+        """The named limits a configuration may give by name.
+
+        The SDK's ``indoor`` (the defaults) and ``outdoor`` (:meth:`outdoor`) settings.
+        """
+        return {"indoor": cls(), "outdoor": cls.outdoor()}
 
     @property
     def steps_per_control(self) -> int:

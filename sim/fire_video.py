@@ -12,25 +12,42 @@ in which fire is visible) and can write them as a recording (video + ``truth.npz
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import coerce_enum
 from algorithms.types import ImageFrame
 from sim.errors import SceneError
 from sim.fire_effects import FlameEffect, FlameParams, SmokeEffect, SmokeParams, composite
 
-__all__ = ["DistractorSpec", "FireTruth", "FireVideoSpec", "generate", "render_background",
-           "write_fire_video"]
+__all__ = ["Background", "DistractorKind", "DistractorSpec", "FireTruth", "FireVideoSpec",
+           "generate", "render_background", "write_fire_video"]
 
-Background = Literal["room", "warehouse", "yard", "night"]
-DistractorKind = Literal["balloon", "red_jacket", "white_shirt", "headlights", "neon_sign",
-                         "dust"]
+
+class Background(enum.StrEnum):
+    """The rendered scene behind a synthetic fire video."""
+
+    ROOM = "room"
+    WAREHOUSE = "warehouse"
+    YARD = "yard"
+    NIGHT = "night"  # the yard at night: dark, bluish, with a lit window
+
+
+class DistractorKind(enum.StrEnum):
+    """Non-fire objects a detector might take for fire or smoke (2.3's distractors)."""
+
+    BALLOON = "balloon"          # a red balloon drifting across
+    RED_JACKET = "red_jacket"    # a walking person in red
+    WHITE_SHIRT = "white_shirt"  # a walking person in white
+    HEADLIGHTS = "headlights"    # a car's headlights at night
+    NEON_SIGN = "neon_sign"      # a blinking orange sign
+    DUST = "dust"                # a drifting grey dust cloud
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -39,8 +56,7 @@ class DistractorSpec:
 
     Attributes
     ----------
-    kind : str
-        ``balloon``, ``red_jacket``, ``white_shirt``, ``headlights``, ``neon_sign`` or ``dust``.
+    kind : DistractorKind
     start_uv, end_uv : (float, float)
         Image path it moves along over the video (ignored by the neon sign).
     size_px : float
@@ -52,13 +68,17 @@ class DistractorSpec:
     end_uv: tuple[float, float] = (280.0, 120.0)
     size_px: float = 40.0
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kind", coerce_enum("DistractorSpec.kind", self.kind,
+                                                     DistractorKind, error=SceneError))
+
 
 @dataclass(frozen=True, kw_only=True)
 class FireVideoSpec:
     """One synthetic video."""
 
     name: str
-    background: Background = "room"
+    background: Background = Background.ROOM
     duration_s: float = 8.0
     fps: float = 15.0
     size: tuple[int, int] = (320, 240)
@@ -68,6 +88,8 @@ class FireVideoSpec:
     noise_sigma: float = 2.0
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "background", coerce_enum(
+            f"{self.name}: background", self.background, Background, error=SceneError))
         if self.duration_s <= 0 or self.fps <= 0:
             raise SceneError(f"{self.name}: duration_s and fps must be positive")
 
@@ -85,6 +107,7 @@ class FireTruth:
 
 def render_background(kind: Background, size: tuple[int, int], seed: int) -> NDArray[np.uint8]:
     """A rendered still of one of the pursuit scenes from a fixed camera."""
+    kind = coerce_enum("background", kind, Background, error=SceneError)
     from sim.orbit_scene import look_at
     from sim.pursuit_world import PathParams, PursuitWorldParams, build_pursuit_world
     from sim.render import Renderer

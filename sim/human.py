@@ -14,9 +14,9 @@ the ``h0`` and ``w0`` of Eq. 3.13.
 from __future__ import annotations
 
 import bisect
+import enum
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 import mujoco
 import numpy as np
@@ -25,8 +25,8 @@ from numpy.typing import ArrayLike, NDArray
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
 
-__all__ = ["PERSON_JOINTS", "Clothing", "PersonParams", "WalkPath", "Walker", "add_person",
-           "make_path"]
+__all__ = ["PERSON_JOINTS", "Clothing", "PathKind", "PersonParams", "WalkPath", "Walker",
+           "add_person", "make_path"]
 
 PERSON_JOINTS = ("hip_l", "hip_r", "knee_l", "knee_r", "shoulder_l", "shoulder_r", "elbow_l",
                  "elbow_r")
@@ -213,7 +213,14 @@ class WalkPath:
         return (w[i][0] + vx * dt, w[i][1] + vy * dt), (vx, vy)
 
 
-PathKind = Literal["straight", "zigzag", "random", "stop_and_go", "loop"]
+class PathKind(enum.StrEnum):
+    """How the target walks (:func:`make_path`)."""
+
+    STRAIGHT = "straight"
+    ZIGZAG = "zigzag"
+    RANDOM = "random"
+    STOP_AND_GO = "stop_and_go"
+    LOOP = "loop"
 
 
 def make_path(kind: PathKind, rng: np.random.Generator, *, start_m: ArrayLike = (0.0, 0.0),

@@ -49,10 +49,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import cv2
 import mujoco
@@ -64,9 +62,9 @@ from algorithms.types import Ellipsoid, Pose
 from sim.errors import SceneError
 from sim.mango_tree import FruitInfo, MangoTreeParams, add_mango_tree
 from sim.orbit_scene import look_at
-from sim.pineapple import periodic_noise
 from sim.render import Renderer, RenderOptions
 from sim.scene import Scene, SceneBuilder
+from sim.textures import orchard_ground_texture
 
 __all__ = [
     "MANGO_CLASSES",
@@ -77,9 +75,7 @@ __all__ = [
     "MangoImagingParams",
     "MangoSetSpec",
     "counted",
-    "fruit_overlay",
     "image_set",
-    "mango_picture",
     "projected_ellipse_mask",
     "render_tree_image",
     "set_table",
@@ -553,13 +549,6 @@ def _fit_ellipse(mask: NDArray[np.bool_]) -> tuple[float, float, float, float, f
 # --------------------------------------------------------------------------------------------
 
 
-def _ground_texture(rng: np.random.Generator, size: int = 256) -> NDArray[np.uint8]:
-    base = np.array([0.30, 0.30, 0.20])
-    mod = 1 + 0.15 * periodic_noise(rng, (size, size), 1.3) + 0.1 * periodic_noise(
-        rng, (size, size), 0.3)
-    return np.clip(base[None, None, :] * mod[..., None] * 255, 0, 255).astype(np.uint8)
-
-
 def _lamp_offsets(lamps: int, frame: tuple[float, float]) -> list[tuple[float, float]]:
     hx, hy = frame
     corners = [(-hx, -hy), (hx, -hy), (-hx, hy), (hx, hy)]
@@ -609,7 +598,7 @@ def _build(seed: int, spec: MangoSetSpec, tree: int, imaging: MangoImagingParams
     b.spec.visual.map.znear = 0.005
     params = spec.trees
     ground_rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(spec.orchard, 3)))
-    mat = b.add_image_material("ground", _ground_texture(ground_rng), repeat=(12.0, 12.0))
+    mat = b.add_image_material("ground", orchard_ground_texture(ground_rng), repeat=(12.0, 12.0))
     origin = 1000 * spec.tree_block
     x_c = _tree_x(seed, spec.orchard, tree, params.spacing_m, origin)
     b.add_geom(b.world, name="ground", label="ground", type=mujoco.mjtGeom.mjGEOM_PLANE,
@@ -779,51 +768,3 @@ def image_set(name: str, seed: int, images: int | None = None, *,
         if progress is not None:
             progress(i + 1, n)
     return out
-
-
-# --------------------------------------------------------------------------------------------
-# pictures
-# --------------------------------------------------------------------------------------------
-
-
-def fruit_overlay(image: MangoImage) -> NDArray[np.uint8]:
-    """A picture of an image's fruit ids, (H, W, 3) uint8.
-
-    The image is darkened, each fruit's visible pixels take a colour of its id, and counted
-    fruit are outlined by their fitted ellipse in white, uncounted ones in grey.
-    """
-    out = (image.rgb.astype(np.float32) * 0.35).astype(np.uint8)
-    rng = np.random.default_rng(0)
-    palette = rng.integers(60, 256, (int(image.fruit_ids.max()) + 1, 3)).astype(np.uint8)
-    mask = image.fruit_ids > 0
-    out[mask] = palette[image.fruit_ids[mask]]
-    for f in image.fruits:
-        if f.ellipse is None:
-            continue
-        cx, cy, a, b, ang = f.ellipse
-        colour = (255, 255, 255) if f.counted else (120, 120, 120)
-        cv2.ellipse(out, (round(cx), round(cy)), (max(1, round(a)), max(1, round(b))), ang, 0,
-                    360, colour, 1, cv2.LINE_AA)
-    return out
-
-
-def mango_picture(seed: int = 1, imaging: MangoImagingParams | None = None
-                  ) -> NDArray[np.uint8]:
-    """The first calibration image beside its fruit-id overlay, (H, 2 W, 3) uint8."""
-    img = image_set("calibration", seed, 1, imaging=imaging)[0]
-    return np.concatenate([img.rgb, fruit_overlay(img)], axis=1)
-
-
-def main(argv: list[str]) -> int:
-    """Write ``mango-canopy.png`` (each half 396 x 264) into ``argv[0]`` (docs/images)."""
-    out = Path(argv[0] if argv else "docs/images")
-    out.mkdir(parents=True, exist_ok=True)
-    pic = mango_picture()
-    small = cv2.resize(pic, (pic.shape[1] // 3, pic.shape[0] // 3), interpolation=cv2.INTER_AREA)
-    cv2.imwrite(str(out / "mango-canopy.png"), small[:, :, ::-1],
-                [cv2.IMWRITE_PNG_COMPRESSION, 9])
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main(sys.argv[1:]))

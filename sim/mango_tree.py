@@ -17,7 +17,8 @@ similar to that of the fruits"), with :data:`WOOD_FRUIT_DELTA_E` below
 facing the camera's side of the row (5.3.3, false positives from "white signs labeling the
 tree number").
 
-Every property is drawn from a range of :class:`MangoTreeParams` with the caller's generator.
+Every property is drawn from a range of :class:`MangoTreeParams` with the caller's generator; the
+image textures (leaf atlas, skins, bark, sign) come from :mod:`sim.textures`.
 """
 
 from __future__ import annotations
@@ -25,15 +26,21 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from algorithms.colour import delta_e76
 from algorithms.types import Ellipsoid
 from sim.errors import SceneError
-from sim.pineapple import delta_e76, periodic_noise
 from sim.scene import SceneBuilder
+from sim.textures import (
+    LEAF_ATLAS_CELLS,
+    bark_texture,
+    fruit_skin_texture,
+    leaf_atlas,
+    sign_texture,
+)
 
 __all__ = [
     "BLUSH_RGB",
@@ -49,9 +56,6 @@ __all__ = [
     "MangoTreeParams",
     "TreeBuild",
     "add_mango_tree",
-    "fruit_skin_texture",
-    "leaf_atlas",
-    "sign_texture",
 ]
 
 FRUIT_RGB: tuple[float, float, float] = (0.55, 0.56, 0.40)
@@ -85,10 +89,6 @@ WOOD_FRUIT_DELTA_E: float = delta_e76(WOOD_RGB, FRUIT_RGB)
 
 #: MuJoCo geom group of the fruit ellipsoids (everything else is in group 0).
 FRUIT_GROUP = 1
-
-_ATLAS_CELLS = 16      # leaf atlas: 16 x 16 cells of 8 x 8 pixels
-_ATLAS_CELL_PX = 8
-
 
 # --------------------------------------------------------------------------------------------
 # parameters
@@ -257,123 +257,12 @@ class TreeBuild:
 
 
 # --------------------------------------------------------------------------------------------
-# textures
+# geometry
 # --------------------------------------------------------------------------------------------
 
 
 def _u(rng: np.random.Generator, lo_hi: tuple[float, float]) -> float:
     return float(rng.uniform(lo_hi[0], lo_hi[1]))
-
-
-def _to_u8(img: NDArray[np.float64]) -> NDArray[np.uint8]:
-    return np.clip(img * 255, 0, 255).astype(np.uint8)
-
-
-def leaf_atlas(rng: np.random.Generator, params: MangoTreeParams
-               ) -> tuple[NDArray[np.uint8], NDArray[np.int64]]:
-    """A texture atlas of leaf colours and the colour class of each cell.
-
-    Parameters
-    ----------
-    rng : numpy.random.Generator
-    params : MangoTreeParams
-        ``young_leaf_fraction`` and ``old_leaf_fraction`` set the share of reddish and purplish
-        cells.
-
-    Returns
-    -------
-    atlas : (128, 128, 3) uint8 ndarray
-        16 x 16 cells of 8 x 8 pixels; each cell is one leaf's colour with a paler midrib along
-        its columns and darker edges.
-    kind : (256,) int64 ndarray
-        0 green, 1 young (reddish), 2 old (purplish), per cell in row-major order.
-    """
-    n = _ATLAS_CELLS * _ATLAS_CELLS
-    u = rng.uniform(size=n)
-    kind = np.where(u < params.young_leaf_fraction, 1,
-                    np.where(u < params.young_leaf_fraction + params.old_leaf_fraction, 2, 0))
-    bases = np.array([LEAF_GREEN_RGB, YOUNG_LEAF_RGB, OLD_LEAF_RGB])
-    px = _ATLAS_CELL_PX
-    x = (np.arange(px) + 0.5) / px - 0.5
-    across = 1.0 - 0.35 * (2 * np.abs(x)) ** 2            # darker towards the edges
-    across[px // 2 - 1: px // 2 + 1] += 0.25               # paler midrib
-    atlas = np.zeros((_ATLAS_CELLS * px, _ATLAS_CELLS * px, 3))
-    for k in range(n):
-        colour = bases[kind[k]] * (1 + rng.uniform(-0.18, 0.18)) * (
-            1 + rng.uniform(-0.08, 0.08, 3))
-        along = 1.0 + 0.08 * rng.normal(size=px)[:, None]
-        cell = colour[None, None, :] * (across[None, :] * along)[..., None]
-        r, c = divmod(k, _ATLAS_CELLS)
-        atlas[r * px:(r + 1) * px, c * px:(c + 1) * px] = cell
-    return _to_u8(atlas), kind
-
-
-def fruit_skin_texture(rng: np.random.Generator, base_rgb: ArrayLike, *, blush: float = 0.0,
-                       size: tuple[int, int] = (64, 32)) -> NDArray[np.uint8]:
-    """A mango skin: smooth green with pale lenticels and an optional red blush.
-
-    Parameters
-    ----------
-    rng : numpy.random.Generator
-    base_rgb : (3,) array_like
-        Mean skin albedo, sRGB in [0, 1].
-    blush : float
-        Share of the skin covered by the blush (0: none). The blush is a soft patch on one side,
-        biased towards the stalk end (rows near 0), where real fruit colour first.
-    size : (int, int)
-        ``(width, height)``: longitude x latitude, as MuJoCo maps a 2-D texture onto an
-        ellipsoid.
-
-    Returns
-    -------
-    (height, width, 3) uint8 ndarray
-    """
-    w, h = size
-    base = np.asarray(base_rgb, np.float64)
-    mottle = 1 + 0.04 * periodic_noise(rng, (h, w), 1.5)
-    img = base[None, None, :] * mottle[..., None]
-    if blush > 0:
-        lon = np.linspace(0, 2 * math.pi, w, endpoint=False)[None, :]
-        lat = np.linspace(0, 1, h)[:, None]
-        centre = float(rng.uniform(0, 2 * math.pi))
-        dlon = np.angle(np.exp(1j * (lon - centre)))
-        field = np.cos(dlon / 2) ** 2 * (1.2 - lat) + 0.25 * periodic_noise(rng, (h, w), 1.2)
-        thresh = np.quantile(field, 1 - blush)
-        weight = np.clip((field - thresh) / 0.25 + 0.5, 0, 1)[..., None]
-        img = img * (1 - weight) + np.asarray(BLUSH_RGB)[None, None, :] * weight * mottle[..., None]
-    dots = rng.uniform(size=(h, w)) < 0.03
-    img[dots] = np.minimum(img[dots] * 1.25, 1.0)
-    return _to_u8(img)
-
-
-def _bark_texture(rng: np.random.Generator, size: int = 64) -> NDArray[np.uint8]:
-    ridges = periodic_noise(rng, (size, size), 1.2, anisotropy=4.0)
-    fine = periodic_noise(rng, (size, size), 0.4)
-    mod = 1 + 0.08 * ridges + 0.05 * fine
-    return _to_u8(np.asarray(WOOD_RGB)[None, None, :] * mod[..., None])
-
-
-def sign_texture(number: int, size: tuple[int, int] = (96, 64)) -> NDArray[np.uint8]:
-    """A white tree-number sign with the number in dark paint.
-
-    Returns
-    -------
-    (height, width, 3) uint8 ndarray
-        ``size`` is ``(width, height)``.
-    """
-    w, h = size
-    img = np.full((h, w, 3), 235, np.uint8)
-    text = str(int(number))
-    scale = 1.6 if len(text) <= 2 else 1.1
-    (tw, th), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 4)
-    cv2.putText(img, text, ((w - tw) // 2, (h + th) // 2), cv2.FONT_HERSHEY_SIMPLEX, scale,
-                (25, 25, 30), 4, cv2.LINE_AA)
-    return img
-
-
-# --------------------------------------------------------------------------------------------
-# geometry
-# --------------------------------------------------------------------------------------------
 
 
 def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -431,8 +320,8 @@ def _leaf_quads(rng: np.random.Generator, shoots: NDArray[np.float64],
             pool = cells
         sel = leaf_kind == kk
         cell_of[sel] = pool[pick[sel] % len(pool)]
-    r0, c0 = np.divmod(cell_of, _ATLAS_CELLS)
-    cell = 1.0 / _ATLAS_CELLS
+    r0, c0 = np.divmod(cell_of, LEAF_ATLAS_CELLS)
+    cell = 1.0 / LEAF_ATLAS_CELLS
     # texture: across the leaf -> atlas columns, along the leaf -> atlas rows
     uv = np.stack([(c0[:, None] + 0.5 + 0.8 * outline[None, :, 1]) * cell,
                    (r0[:, None] + 0.1 + 0.8 * outline[None, :, 0]) * cell], axis=2)
@@ -494,7 +383,8 @@ def add_mango_tree(b: SceneBuilder, name: str, position: ArrayLike, rng: np.rand
                             0.5 * (bottom + top)])
     semi = np.array([radius, ry, 0.5 * (top - bottom)])
 
-    bark = b.add_image_material(f"{name}_bark", _bark_texture(rng), repeat=(1.0, 2.0))
+    bark = b.add_image_material(f"{name}_bark", bark_texture(rng, WOOD_RGB),
+                                repeat=(1.0, 2.0))
     mb = b.spec.material(bark)
     mb.specular, mb.shininess = 0.1, 0.1
     # trunk and main branches
@@ -556,7 +446,8 @@ def add_mango_tree(b: SceneBuilder, name: str, position: ArrayLike, rng: np.rand
         geoms += 1
 
     # leaves: one mesh per tree
-    atlas, kind = leaf_atlas(rng, params)
+    atlas, kind = leaf_atlas(rng, (LEAF_GREEN_RGB, YOUNG_LEAF_RGB, OLD_LEAF_RGB),
+                             params.young_leaf_fraction, params.old_leaf_fraction)
     leaf_mat = b.add_image_material(f"{name}_leafatlas", atlas)
     m = b.spec.material(leaf_mat)
     m.specular, m.shininess = 0.35, 0.6
@@ -620,7 +511,8 @@ def add_mango_tree(b: SceneBuilder, name: str, position: ArrayLike, rng: np.rand
                 colour = np.clip(np.asarray(FRUIT_RGB) * (1 + rng.uniform(
                     -params.fruit_colour_jitter, params.fruit_colour_jitter, 3)), 0, 1)
                 mat = b.add_image_material(f"{name}_skin{len(skins)}",
-                                           fruit_skin_texture(rng, colour, blush=blush))
+                                           fruit_skin_texture(rng, colour, blush=blush,
+                                                              blush_rgb=BLUSH_RGB))
                 ms = b.spec.material(mat)
                 ms.specular, ms.shininess = 0.2, 0.3
                 skins.append(mat)

@@ -6,18 +6,20 @@ linearly along its length so that it arches outward and down (:func:`leaf_mesh`)
 the golden-angle spiral; the outer, older leaves are longer, flatter and arch more than the inner
 ones. A mature plant may carry a fruit: an ellipsoid geom on a short peduncle in the centre of
 the rosette, textured with the fruit's pattern of "eyes" (hexagonal fruitlets, each a shaded dome
-with a dark seam and a small brown centre: :func:`fruit_texture`), and a crown of short leaves on
-top.
+with a dark seam and a small brown centre: :func:`sim.textures.fruit_texture`), and a crown of
+short leaves on top.
 
 Colour is chosen for the chapter's point (dissertation 4.3.2, Experiment II): the fruit's colour
 lies close to the leaves' (:data:`FRUIT_LEAF_DELTA_E`), so a colour-only classifier cannot separate
-them and only the texture (:func:`fruit_texture` against the smooth :func:`leaf_texture`) can.
+them and only the texture (:func:`sim.textures.fruit_texture` against the smooth
+:func:`sim.textures.leaf_texture`) can.
 
 Every property is drawn from a range of :class:`PineappleParams` with the caller's generator.
 """
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 from dataclasses import dataclass
@@ -26,9 +28,12 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from algorithms.checks import coerce_enum
+from algorithms.colour import delta_e76
 from algorithms.types import Ellipsoid
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
+from sim.textures import LEAF_TEXTURE_MEAN, fruit_texture
 
 __all__ = [
     "FRUIT_BASE_RGB",
@@ -36,18 +41,13 @@ __all__ = [
     "FRUIT_LEAF_DELTA_E",
     "FRUIT_LEAF_DELTA_E_MAX",
     "LEAF_BASE_RGB",
-    "LEAF_TEXTURE_MEAN",
     "LeafMesh",
     "PineappleParams",
     "PlantBuild",
+    "PlantStage",
     "add_leaf_geom",
     "add_pineapple",
-    "delta_e76",
-    "fruit_texture",
-    "lab_from_rgb",
     "leaf_mesh",
-    "leaf_texture",
-    "periodic_noise",
 ]
 
 LEAF_BASE_RGB: tuple[float, float, float] = (0.34, 0.44, 0.24)
@@ -59,8 +59,8 @@ Each plant and each leaf scale it by ``1 + U(-j, j)`` per channel with
 FRUIT_BASE_RGB: tuple[float, float, float] = (0.46, 0.48, 0.30)
 """Mean albedo of a mature fruit's skin: a green-yellow-grey, close to the leaves on purpose.
 
-The eye pattern of :func:`fruit_texture` modulates it (darker seams and centres, shaded domes)
-with a mean equal to it; each fruit scales it by ``1 + U(-j, j)`` per channel,
+The eye pattern of :func:`~sim.textures.fruit_texture` modulates it (darker seams and centres,
+shaded domes) with a mean equal to it; each fruit scales it by ``1 + U(-j, j)`` per channel,
 ``j = PineappleParams.fruit_colour_jitter``."""
 
 FRUIT_LEAF_DELTA_E_MAX: float = 12.0
@@ -73,48 +73,20 @@ in rendered rows frames the mean fruit and leaf colours differ by Delta E 5-11 a
 alone spread by about 4-5 in L*. :data:`FRUIT_BASE_RGB` and :data:`LEAF_BASE_RGB` are chosen
 below this bound (:data:`FRUIT_LEAF_DELTA_E`)."""
 
-LEAF_TEXTURE_MEAN: float = 0.87
-"""Mean value of :func:`leaf_texture`; leaf geoms get ``rgba = colour / LEAF_TEXTURE_MEAN`` so the
-rendered albedo averages to the leaf colour."""
-
 #: MuJoCo geom group of the fruit ellipsoids (all other field geoms are in group 0), so that a
 #: pass restricted to it shows the fruits unoccluded.
 FRUIT_GROUP = 1
 
-
-def lab_from_rgb(rgb: ArrayLike) -> NDArray[np.float64]:
-    """CIELAB (D65) of sRGB colours.
-
-    Parameters
-    ----------
-    rgb : (..., 3) array_like
-        sRGB values in [0, 1] (gamma-encoded, as stored in images and in MuJoCo colours).
-
-    Returns
-    -------
-    (..., 3) float64 ndarray
-        ``L*, a*, b*``.
-    """
-    c = np.asarray(rgb, dtype=np.float64)
-    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
-    m = np.array([[0.4124564, 0.3575761, 0.1804375],
-                  [0.2126729, 0.7151522, 0.0721750],
-                  [0.0193339, 0.1191920, 0.9503041]])
-    xyz = lin @ m.T / np.array([0.95047, 1.0, 1.08883])
-    eps = (6 / 29) ** 3
-    f = np.where(xyz > eps, np.cbrt(xyz), xyz / (3 * (6 / 29) ** 2) + 4 / 29)
-    return np.stack([116 * f[..., 1] - 16, 500 * (f[..., 0] - f[..., 1]),
-                     200 * (f[..., 1] - f[..., 2])], axis=-1)
-
-
-def delta_e76(rgb_a: ArrayLike, rgb_b: ArrayLike) -> float:
-    """CIE76 colour difference Delta E*ab between two sRGB colours in [0, 1]."""
-    return float(np.linalg.norm(lab_from_rgb(rgb_a) - lab_from_rgb(rgb_b)))
-
-
 FRUIT_LEAF_DELTA_E: float = delta_e76(FRUIT_BASE_RGB, LEAF_BASE_RGB)
 """CIE76 Delta E*ab between :data:`FRUIT_BASE_RGB` and :data:`LEAF_BASE_RGB` (11.0; below
 :data:`FRUIT_LEAF_DELTA_E_MAX`)."""
+
+
+class PlantStage(enum.StrEnum):
+    """Growth stage of a pineapple plant (4.3.1: young plants; 4.3.2: mature, with fruit)."""
+
+    YOUNG = "young"
+    MATURE = "mature"
 
 
 # --------------------------------------------------------------------------------------------
@@ -360,137 +332,6 @@ def leaf_mesh(base: ArrayLike, azimuth_rad: float, elevation_rad: float, curvatu
 
 
 # --------------------------------------------------------------------------------------------
-# textures
-# --------------------------------------------------------------------------------------------
-
-
-def periodic_noise(rng: np.random.Generator, shape: tuple[int, int], beta: float,
-                   anisotropy: float = 1.0) -> NDArray[np.float64]:
-    """Seamlessly tiling 1/f^beta noise of ``shape``, zero mean, unit standard deviation.
-
-    ``anisotropy > 1`` stretches the features along the columns (x).
-    """
-    h, w = shape
-    white = rng.normal(size=shape)
-    fy = np.fft.fftfreq(h)[:, None]
-    fx = np.fft.rfftfreq(w)[None, :]
-    f = np.hypot(fx * anisotropy, fy)
-    f[0, 0] = 1.0
-    spec = np.fft.rfft2(white) / f**beta
-    spec[0, 0] = 0.0
-    out = np.fft.irfft2(spec, s=shape)
-    return out / (out.std() + 1e-12)
-
-
-def leaf_texture(rng: np.random.Generator, size: tuple[int, int] = (32, 256)) -> NDArray[np.uint8]:
-    """Leaf surface, ``(height, width) = size[::-1]``: fine lengthwise streaks, pale base, midrib.
-
-    ``u`` (columns) runs across the leaf, ``v`` (rows) from the root (row 0) to the tip. Values
-    are a grey modulation with mean :data:`LEAF_TEXTURE_MEAN`; the geom colour tints them.
-    """
-    w, h = size
-    u = (np.arange(w) + 0.5) / w
-    v = ((np.arange(h) + 0.5) / h)[:, None]
-    streak = 0.035 * periodic_noise(rng, (4, w), 1.0).mean(0)[None, :]
-    fine = 0.015 * periodic_noise(rng, (h, w), 0.6)
-    midrib = 0.05 * np.exp(-((u - 0.5) / 0.06) ** 2)[None, :]
-    edge = -0.08 * np.exp(-(np.minimum(u, 1 - u) / 0.08) ** 2)[None, :]
-    base = 0.18 * np.exp(-v / 0.06)
-    tip = -0.1 * np.clip((v - 0.9) / 0.1, 0, 1)
-    mod = 1.0 + streak + fine + midrib + edge + base + tip
-    mod *= LEAF_TEXTURE_MEAN / mod.mean()
-    grey = np.clip(mod * 255, 0, 255).astype(np.uint8)
-    return np.repeat(grey[..., None], 3, axis=2)
-
-
-def _meridian_arc(theta: NDArray[np.float64], a: float, b: float) -> NDArray[np.float64]:
-    """Arc length from the top pole of a spheroid (polar semi-axis a, equatorial b) to theta."""
-    fine = np.linspace(0, math.pi, 1025)
-    ds = np.sqrt((a * np.sin(fine)) ** 2 + (b * np.cos(fine)) ** 2)
-    arc = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(fine))])
-    return np.interp(theta, fine, arc)
-
-
-def fruit_texture(rng: np.random.Generator, base_rgb: ArrayLike, *, vertical_m: float = 0.09,
-                  horizontal_m: float = 0.05, eyes_around: int = 14,
-                  size: tuple[int, int] = (256, 192)) -> NDArray[np.uint8]:
-    """Skin of a pineapple fruit: a spiral hexagonal lattice of domed fruitlets ("eyes").
-
-    The image is a longitude-latitude map, as MuJoCo wraps a 2-D texture on an ellipsoid:
-    columns run once around the vertical axis, row 0 is the top pole and the last row the bottom
-    one. The lattice is laid out in metres on the unrolled surface (equator circumference by
-    meridian arc length), wraps seamlessly around, and is sheared into spirals.
-
-    Parameters
-    ----------
-    rng : numpy.random.Generator
-    base_rgb : (3,) array_like
-        Mean colour of the texture, sRGB in [0, 1].
-    vertical_m, horizontal_m : float
-        Polar and equatorial semi-axes of the fruit.
-    eyes_around : int
-        Fruitlets around the equator.
-    size : (int, int)
-        ``(width, height)``.
-
-    Returns
-    -------
-    (height, width, 3) uint8 ndarray
-    """
-    w, h = size
-    base = np.asarray(base_rgb, np.float64)
-    circ = 2 * math.pi * horizontal_m
-    x = ((np.arange(w) + 0.5) / w * circ)[None, :]
-    theta = (np.arange(h) + 0.5) / h * math.pi
-    y = _meridian_arc(theta, vertical_m, horizontal_m)[:, None]
-    d = circ / eyes_around
-    aspect = float(rng.uniform(0.85, 1.0))
-    row_h = d * math.sqrt(3) / 2 * aspect
-    shear = d / 2 + float(rng.uniform(-0.12, 0.12)) * d
-    n_rows = int(math.ceil(float(y.max()) / row_h)) + 3
-    jit = rng.normal(0.0, 1.0, (n_rows + 2, eyes_around, 3))
-    j0 = np.floor(y / row_h).astype(int)
-    best = np.full((h, w), np.inf)
-    second = np.full((h, w), np.inf)
-    bdx = np.zeros((h, w))
-    bdy = np.zeros((h, w))
-    cell_j = np.zeros((h, w), int)
-    cell_i = np.zeros((h, w), int)
-    for k in (-1, 0, 1):
-        j = j0 + k
-        off = j * shear
-        i = np.round((x - off) / d)
-        dx = (x - (i * d + off) + circ / 2) % circ - circ / 2
-        dy = y - (j + 0.5) * row_h
-        dist = np.hypot(dx, dy)
-        closer = dist < best
-        second = np.where(closer, best, np.minimum(second, dist))
-        best = np.where(closer, dist, best)
-        bdx = np.where(closer, dx, bdx)
-        bdy = np.where(closer, dy, bdy)
-        cell_j = np.where(closer, j + 1, cell_j)
-        cell_i = np.where(closer, i.astype(int) % eyes_around, cell_i)
-    cell = jit[np.clip(cell_j, 0, n_rows + 1), cell_i]          # (h, w, 3) per-eye randoms
-    r = best / (0.5 * d)
-    dome = np.clip(1 - r**2, 0, 1)
-    seam = np.exp(-((second - best) / (0.07 * d)) ** 2)
-    lx, ly = -0.35, -0.94                                        # light from the upper left
-    shade = 1 + 0.45 * (bdx * lx + bdy * ly) / (0.5 * d) * np.sqrt(dome + 0.05)
-    spot = np.exp(-(bdx**2 + (bdy - 0.15 * d) ** 2) / (0.11 * d) ** 2)
-    rim = np.exp(-((r - 0.72) / 0.12) ** 2)
-    mod = (0.72 + 0.38 * dome) * shade * (1 - 0.55 * seam) * (1 + 0.06 * cell[..., 0])
-    img = base[None, None, :] * mod[..., None]
-    yellow = np.clip(0.15 + 0.1 * cell[..., 1], 0, 0.4)[..., None]
-    img = img * (1 - yellow * rim[..., None]) + yellow * rim[..., None] * (
-        img * np.array([1.2, 1.1, 0.75]))
-    brown = np.array([0.30, 0.22, 0.12])
-    img = img * (1 - 0.7 * spot[..., None]) + 0.7 * spot[..., None] * brown
-    img *= 1 + 0.03 * rng.normal(size=(h, w, 1))
-    img *= base.mean() / img.mean()
-    return np.clip(img * 255, 0, 255).astype(np.uint8)
-
-
-# --------------------------------------------------------------------------------------------
 # the plant
 # --------------------------------------------------------------------------------------------
 
@@ -522,7 +363,8 @@ def _tinted(base: ArrayLike, rng: np.random.Generator, jitter: float) -> NDArray
 
 
 def add_pineapple(b: SceneBuilder, name: str, position: ArrayLike, rng: np.random.Generator,
-                  params: PineappleParams, *, stage: str = "mature", fruit: bool = False,
+                  params: PineappleParams, *, stage: PlantStage | str = PlantStage.MATURE,
+                  fruit: bool = False,
                   fruit_semi_axes_m: tuple[float, float, float] | None = None,
                   fruit_bottom_m: float | None = None, leaf_material: str = "leaf",
                   labels: tuple[str, str, str] = ("plant", "fruit", "crown"),
@@ -533,14 +375,14 @@ def add_pineapple(b: SceneBuilder, name: str, position: ArrayLike, rng: np.rando
     ----------
     b : SceneBuilder
         Its labels must include ``labels``; it must hold the material ``leaf_material`` (a
-        :func:`leaf_texture` image material).
+        :func:`~sim.textures.leaf_texture` image material).
     name : str
         Prefix of the plant's geom and asset names.
     position : (2,) or (3,) array_like, metres
         Ground point under the stem (world frame, z up).
     rng : numpy.random.Generator
     params : PineappleParams
-    stage : {"mature", "young"}
+    stage : PlantStage
         Young plants are smaller, have fewer leaves and never a fruit.
     fruit : bool
         Give a mature plant a fruit with a crown.
@@ -560,13 +402,12 @@ def add_pineapple(b: SceneBuilder, name: str, position: ArrayLike, rng: np.rando
     -------
     PlantBuild
     """
-    if stage not in ("mature", "young"):
-        raise SceneError(f"stage: expected 'mature' or 'young', got {stage!r}")
+    stage = coerce_enum("stage", stage, PlantStage, error=SceneError)
     if fruit and stage != "mature":
         raise SceneError("a young plant carries no fruit")
     p3 = np.zeros(3)
     p3[: len(np.asarray(position))] = np.asarray(position, np.float64)
-    mature = stage == "mature"
+    mature = stage is PlantStage.MATURE
     geoms: list[str] = []
     leaf_label, fruit_label, crown_label = labels
     plant_tint = _tinted(LEAF_BASE_RGB, rng, params.plant_colour_jitter)

@@ -17,11 +17,29 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from algorithms.errors import TestbedError, ValidationError
 from sim.ardrone import ArDroneCommand
 from sim.pursuit_world import PathParams, PursuitWorld, PursuitWorldParams, build_pursuit_world
 from sim.sensors import SIM_CAMERA
 
-__all__ = ["PursuitEnv"]
+__all__ = ["PursuitEnv", "ResetNeeded", "UnsupportedRenderMode"]
+
+
+class UnsupportedRenderMode(gym.error.UnsupportedMode, ValidationError):
+    """``render_mode`` is not one of ``PursuitEnv.metadata["render_modes"]`` (or None).
+
+    Gymnasium's :class:`gymnasium.error.UnsupportedMode`, and a :class:`ValidationError` (so a
+    ``ValueError``) of the testbed's tree.
+    """
+
+
+class ResetNeeded(gym.error.ResetNeeded, TestbedError, RuntimeError):
+    """``step()`` was called before ``reset()``.
+
+    Gymnasium's :class:`gymnasium.error.ResetNeeded` (what its ``OrderEnforcing`` wrapper raises
+    in front of ``gymnasium.make``'s environments), a :class:`TestbedError`, and still the
+    ``RuntimeError`` this method raised before.
+    """
 
 
 class PursuitEnv(gym.Env):
@@ -52,8 +70,9 @@ class PursuitEnv(gym.Env):
                  desired_distance_m: float = 4.0, max_duration_s: float = 30.0,
                  centering_weight: float = 1.0, distance_weight: float = 0.5,
                  control_weight: float = 0.05, lost_penalty: float = 1.0) -> None:
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise UnsupportedRenderMode(f"render_mode: expected None or one of "
+                                        f"{self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
         w, h = int(image_size[0]), int(image_size[1])
         self.camera = SIM_CAMERA.scaled(w, h)
@@ -94,7 +113,7 @@ class PursuitEnv(gym.Env):
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
         """Hold ``action`` for one camera frame."""
         if self._world is None:
-            raise RuntimeError("call reset() before step()")
+            raise ResetNeeded("PursuitEnv.step: call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
         cmd = ArDroneCommand.from_array(a)
         obs, info = self._advance(cmd)

@@ -13,9 +13,9 @@ seconds at a time.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 import cv2
 import mujoco
@@ -25,7 +25,15 @@ from numpy.typing import NDArray
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
 from sim import textures
 from sim.ardrone import ArDroneCommand, ArDroneFirmware, ArDroneParams, add_ardrone
-from sim.human import Clothing, PersonParams, Walker, WalkPath, add_person, make_path
+from sim.human import (
+    Clothing,
+    PathKind,
+    PersonParams,
+    Walker,
+    WalkPath,
+    add_person,
+    make_path,
+)
 from sim.render import Renderer, RenderOptions
 from sim.scene import Scene, SceneBuilder
 from sim.sensors import (
@@ -42,7 +50,15 @@ from sim.sensors import (
 __all__ = ["FrameTruth", "PathParams", "PursuitFrame", "PursuitWorld", "PursuitWorldParams",
            "SceneKind", "build_pursuit_world"]
 
-SceneKind = Literal["park", "room", "corridor"]
+
+class SceneKind(enum.StrEnum):
+    """The pursuit world's surroundings."""
+
+    PARK = "park"
+    ROOM = "room"
+    CORRIDOR = "corridor"
+
+
 LABELS = ("ground", "wall", "vegetation", "furniture", "occluder", "drone", "target", "bystander")
 TARGET_GROUP = 2
 
@@ -51,7 +67,7 @@ TARGET_GROUP = 2
 class PathParams:
     """The target's walk (see :func:`sim.human.make_path`)."""
 
-    kind: Literal["straight", "zigzag", "random", "stop_and_go", "loop"] = "straight"
+    kind: PathKind = PathKind.STRAIGHT
     length_m: float = 40.0
     speed_mps: float = 1.2
     zigzag_amplitude_m: float = 2.0
@@ -94,7 +110,7 @@ class PursuitWorldParams:
         Sensor noise, 8-bit grey levels (a bank of 8 seeded noise frames is cycled).
     """
 
-    scene: SceneKind = "park"
+    scene: SceneKind = SceneKind.PARK
     path: PathParams = field(default_factory=PathParams)
     start_distance_m: float = 4.0
     start_altitude_m: float = 1.3

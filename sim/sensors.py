@@ -193,6 +193,14 @@ class CameraPreset:
     fps: float
     distortion: tuple[float, ...] = ()
 
+    @classmethod
+    def presets(cls) -> dict[str, CameraPreset]:
+        """The named cameras a configuration may give by name.
+
+        ``sim`` (:data:`SIM_CAMERA`) and ``ardrone2`` (:data:`ARDRONE2_CAMERA`).
+        """
+        return {"sim": SIM_CAMERA, "ardrone2": ARDRONE2_CAMERA}
+
     @property
     def intrinsics(self) -> CameraIntrinsics:
         """Intrinsics of the delivered image (with distortion)."""

@@ -6,14 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim.ardrone import (
-    ArDroneCommand,
-    ArDroneFirmware,
-    ArDroneParams,
-    add_ardrone,
-    euler_zyx_from_matrix,
-    matrix_from_euler_zyx,
-)
+from algorithms.geometry import euler_zyx_from_matrix, matrix_from_euler_zyx
+from sim.ardrone import ArDroneCommand, ArDroneFirmware, ArDroneParams, add_ardrone
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
 

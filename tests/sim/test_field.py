@@ -4,6 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
+from algorithms.colour import delta_e76, lab_from_rgb
 from sim.depth_noise import DepthNoiseParams, carmine_depth_noise, disparity_levels
 from sim.errors import SceneError
 from sim.field import (
@@ -23,8 +24,6 @@ from sim.pineapple import (
     FRUIT_LEAF_DELTA_E,
     FRUIT_LEAF_DELTA_E_MAX,
     LEAF_BASE_RGB,
-    delta_e76,
-    lab_from_rgb,
     leaf_mesh,
 )
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from algorithms.colour import delta_e76
 from sim.errors import SceneError
 from sim.mango import (
     MANGO_CLASSES,
@@ -22,7 +23,6 @@ from sim.mango_tree import (
     WOOD_FRUIT_DELTA_E_MAX,
     WOOD_RGB,
 )
-from sim.pineapple import delta_e76
 
 #: 1/16 of the native 4752 x 3168 frame
 SMALL = MangoImagingParams(width=297, height=198)
