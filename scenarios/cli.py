@@ -3,15 +3,21 @@
 ``testbed list`` shows the scenarios; ``testbed show NAME`` their resolved configuration;
 ``testbed run NAME_OR_FILE [--seed N] [--set key.path=value ...] [--out DIR]`` runs one;
 ``testbed demo`` runs the default scenario; ``testbed sweep NAME_OR_FILE`` runs a sweep of
-seeds x overrides x scenarios and ``testbed report SWEEP_DIR`` plots its metrics.
+seeds x overrides x scenarios and ``testbed report SWEEP_DIR`` plots its metrics; ``testbed
+results DIR...`` writes each family's results page from finished runs. ``fire``, ``pursue``,
+``reconstruct``, ``segment`` and ``count`` run the algorithms on a user's own files.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import json
 import logging
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import yaml
 
@@ -46,9 +52,114 @@ def _progress_bar() -> tuple[object, object]:
     return progress, close
 
 
+@dataclass(frozen=True)
+class _Option:
+    """A command-line flag that sets one key of a command's configuration dataclass.
+
+    The flag's value is parsed as YAML, exactly as ``--set KEY=VALUE``, and its default is never
+    restated here: the help text reads it from the dataclass when it is shown.
+    """
+
+    flag: str
+    key: str
+    help: str
+    const: Any = None  # a switch (no value) that sets ``key`` to ``const``
+
+    @property
+    def dest(self) -> str:
+        return "opt_" + self.flag.lstrip("-").replace("-", "_")
+
+
+def _yaml_text(value: Any) -> str:
+    """A configuration value as it would be typed after ``--set KEY=``."""
+    return yaml.safe_dump(value, default_flow_style=True, width=1000).strip().removesuffix(
+        "\n...").removesuffix(" ...")
+
+
+def _config_class(entry: str) -> type:
+    """The configuration class named ``"module:Class"`` (imported on first use)."""
+    module, _, name = entry.partition(":")
+    return getattr(importlib.import_module(module), name)
+
+
+class _LazyHelp(str):
+    """Help text whose default is read from a configuration class only when help is printed."""
+
+    def __new__(cls, option: _Option, config: str) -> _LazyHelp:
+        obj = super().__new__(cls, option.help)
+        obj._option, obj._config = option, config  # type: ignore[attr-defined]
+        return obj
+
+    def __mod__(self, params: Any) -> str:  # argparse formats help with ``help % params``
+        from scenarios.config import describe
+
+        o: _Option = self._option  # type: ignore[attr-defined]
+        config = _config_class(self._config)  # type: ignore[attr-defined]
+        defaults = {k: d for k, _, d in describe(config)}
+        sets = o.key if o.const is None else f"{o.key}={_yaml_text(o.const)}"
+        return f"{str(self) % params} (sets {sets}; default: {_yaml_text(defaults[o.key])})"
+
+
+def _add_config_options(parser: argparse.ArgumentParser, config: str,
+                        options: Sequence[_Option] = ()) -> None:
+    """Add ``options`` and ``--set KEY.PATH=VALUE`` for the configuration class ``config``.
+
+    ``config`` names the class as ``"module:Class"``, so that building the parser imports
+    nothing heavy; the class is imported when the command runs or its help is shown.
+    """
+    for o in options:
+        help_text = _LazyHelp(o, config)
+        if o.const is not None:
+            parser.add_argument(o.flag, dest=o.dest, action="store_const", const=o.const,
+                                help=help_text)
+        else:
+            parser.add_argument(o.flag, dest=o.dest, metavar=o.key.rsplit(".", 1)[-1].upper(),
+                                help=help_text)
+    parser.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
+                        help="set any value of the command's configuration (repeatable; "
+                        "--show-config prints them all)")
+    parser.add_argument("--show-config", action="store_true",
+                        help="print the resolved configuration and exit")
+    parser.set_defaults(config_options=tuple(options), config_class=config)
+
+
+def _command_config(args: argparse.Namespace, base: Any = None) -> Any:
+    """The command's configuration: ``base`` (or the defaults), then its flags, then ``--set``."""
+    from scenarios.config import ConfigError, apply_overrides, build
+
+    cls = _config_class(args.config_class)
+    overrides = []
+    for o in args.config_options:
+        value = getattr(args, o.dest)
+        if value is not None:
+            text = json.dumps(o.const) if o.const is not None else value
+            overrides.append((o.flag, f"{o.key}={text}"))
+    overrides += [("--set", s) for s in args.set or []]
+    data: dict[str, Any] = {}
+    for flag, item in overrides:
+        try:
+            data = apply_overrides(data, [item])
+        except ConfigError as exc:
+            raise ConfigError(f"{flag}: {exc}") from None
+    try:
+        return build(cls, data, "", base)
+    except ConfigError as exc:
+        flags = {o.key: o.flag for o in args.config_options}
+        text = str(exc).removeprefix(f"{cls.__name__}: ")
+        key = text.split(":", 1)[0]
+        raise ConfigError(f"{flags[key]}: {text}" if key in flags else text) from None
+
+
+def _show_config(config: Any) -> int:
+    from scenarios.config import to_dict
+
+    print(yaml.safe_dump(to_dict(config), sort_keys=False), end="")
+    return 0
+
+
 def _cmd_list(args: argparse.Namespace) -> int:
     from scenarios.registry import library
-    from scenarios.sweep import sweep_library
+    from scenarios.sweeps import sweep_library
 
     lib = library()
     sweeps = sweep_library()
@@ -102,13 +213,20 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_pursue(args: argparse.Namespace) -> int:
     from algorithms.types import CameraIntrinsics
-    from scenarios.pursue import parse_box, pursue
+    from scenarios.commands.pursue import parse_box, pursue
 
+    config = _command_config(args)
+    if args.show_config:
+        return _show_config(config)
     intr = None
     if args.intrinsics:
-        v = [float(x) for x in args.intrinsics.split(",")]
+        try:
+            v = [float(x) for x in args.intrinsics.split(",")]
+        except ValueError:
+            v = []
         if len(v) != 4:
-            raise TestbedError("--intrinsics: expected fx,fy,cx,cy")
+            raise TestbedError(f"--intrinsics: expected fx,fy,cx,cy (four numbers), got "
+                               f"{args.intrinsics!r}")
         from recordings.video import VideoReader
 
         try:
@@ -119,113 +237,109 @@ def _cmd_pursue(args: argparse.Namespace) -> int:
             w, h = round(2 * v[2] + 1), round(2 * v[3] + 1)
         intr = CameraIntrinsics(w, h, *v)
     out = args.out or "runs/pursue"
-    m = pursue(args.source, init=parse_box(args.init) if args.init else None,
-               navdata=args.navdata, mavlink=args.mavlink, intrinsics=intr, out_dir=out,
-               fps=args.fps, navdata_offset_s=args.navdata_offset,
-               compare_opencv=not args.no_opencv)
-    otb = m.get("otb")
+    m = pursue(args.source, config, init=parse_box(args.init) if args.init else None,
+               navdata=args.navdata, mavlink=args.mavlink, intrinsics=intr, out_dir=out)
+    otb = m.otb
     summary = (f"success AUC {otb['success_auc']:.3f}, precision@20px {otb['precision_20px']:.3f}"
-               if otb else f"tracked {100 * m['tracker']['tracked_fraction']:.1f} % of frames")
-    print(f"pursue: {m['source']['frames']} frames, {summary}; results in {out}")
+               if otb else f"tracked {100 * m.tracked_fraction:.1f} % of frames")
+    print(f"pursue: {m.frames} frames, {summary}; results in {out}")
     return 0
 
 
 def _cmd_fire(args: argparse.Namespace) -> int:
-    from scenarios.fire import run_fire
+    from scenarios.commands.fire import FireCommandConfig, run_fire
 
+    base = None
+    if args.params:
+        from scenarios.runners.fire_benchmark import load_quickblaze_params
+
+        base = FireCommandConfig(params=load_quickblaze_params(args.params))
+    config = _command_config(args, base)
+    if args.show_config:
+        return _show_config(config)
     progress, close = _progress_bar()
     out = args.out or "runs/fire"
     try:
-        from scenarios.fire_benchmark import load_quickblaze_params
-
-        ev = run_fire(args.source, out_dir=out, detector=args.detector,
-                      params=load_quickblaze_params(args.params or "default"),
-                      write_video=not args.no_video, progress=progress)
+        r = run_fire(args.source, config, out_dir=out, progress=progress)
     finally:
         close()
-    first = ("no fire detected" if ev["first_alarm_frame"] is None else
-             f"first alarm at frame {ev['first_alarm_frame']} "
-             f"({ev['first_alarm_time_s']:.2f} s)")
-    print(f"fire: {ev['frames']} frames, {first}, {ev['alarm_frames']} alarm frames, "
-          f"{ev['fps']:.0f} fps; results in {out}")
+    first = ("no fire detected" if r.first_alarm_frame is None else
+             f"first alarm at frame {r.first_alarm_frame} ({r.first_alarm_time_s:.2f} s)")
+    fps = "" if r.fps is None else f", {r.fps:.0f} fps"
+    print(f"fire: {r.frames} frames, {first}, {r.alarm_frames} alarm frames{fps}; results in "
+          f"{out}")
     return 0
 
 
 def _cmd_segment(args: argparse.Namespace) -> int:
-    from scenarios.segment import predict_files, train_files
+    from scenarios.commands.segment import predict_files, train_files
 
+    if args.segment_command == "train":
+        config = _command_config(args)
+        if args.show_config:
+            return _show_config(config)
     progress, close = _progress_bar()
     try:
         if args.segment_command == "train":
-            from dataclasses import replace
-
-            from algorithms.segmentation.dense import SegmentationParams
-            from algorithms.segmentation.superpixels import SuperpixelParams
-
-            params = replace(SegmentationParams(), neighbours=args.neighbours,
-                             use_crf=not args.no_crf,
-                             superpixels=SuperpixelParams(method=args.superpixels))
-            s = train_files(args.images, args.masks, args.out, seed=args.seed, params=params,
-                            max_side=args.max_side, progress=progress)
+            r = train_files(args.images, args.masks, args.out, config, progress=progress)
             close()
-            print(f"segment train: {s['images']} images, {s['histograms']} training "
-                  f"histograms, C {s['svm_c']:g}, CRF weight {s['crf_weight']:g}, "
-                  f"{s['train_s']:.0f} s; model: {s['model']}")
+            t = r.training
+            print(f"segment train: {r.images} images, {r.histograms} training histograms, C "
+                  f"{t['svm_c']:g}, CRF weight {t['crf_weight']:g}, {r.train_s:.0f} s; model: "
+                  f"{r.model}")
         else:
-            s = predict_files(args.model, args.images, args.out, masks=args.masks,
+            p = predict_files(args.model, args.images, args.out, masks=args.masks,
                               max_side=args.max_side, progress=progress)
             close()
-            score = s.get("scores")
+            score = p.scores
             extra = (f"; pixel accuracy {100 * score['pixel_accuracy']:.2f} %, hits "
                      f"{100 * score['hit_rate']:.1f} %, false alarms "
                      f"{100 * score['false_alarm_rate']:.3f} %" if score else "")
-            print(f"segment predict: {len(s['images'])} images, "
-                  f"{s['median_seconds_per_image']:.2f} s each{extra}; results in {args.out}")
+            print(f"segment predict: {len(p.images)} images, "
+                  f"{p.median_seconds_per_image:.2f} s each{extra}; results in {args.out}")
     finally:
         close()
     return 0
 
 
 def _cmd_reconstruct(args: argparse.Namespace) -> int:
-    from dataclasses import replace
+    from scenarios.commands.reconstruct import reconstruct_folder
 
-    from scenarios.reconstruct import ReconstructConfig, reconstruct_folder
-
-    config = ReconstructConfig(engine=args.engine, fruits=args.fruits)
-    config = replace(config, fusion=replace(config.fusion, voxel_size_m=args.voxel,
-                                            depth_max_m=args.depth_max,
-                                            weighting=args.weighting))
+    config = _command_config(args)
+    if args.show_config:
+        return _show_config(config)
     out = args.out or "runs/reconstruct"
     progress, close = _progress_bar()
+    extra = {} if args.seed is None else {"seed": args.seed}
     try:
-        m = reconstruct_folder(args.folder, out, intrinsics=args.intrinsics,
+        r = reconstruct_folder(args.folder, out, config, intrinsics=args.intrinsics,
                                depth_scale=args.depth_scale, masks=args.masks,
-                               skip_missing=args.skip_missing, config=config,
-                               progress=progress, seed=args.seed)
+                               skip_missing=args.skip_missing, progress=progress, **extra)
     finally:
         close()
-    t = m.get("trajectory")
+    t = r.trajectory
     err = (f"; ATE {1000 * t['ate_rmse_m']:.1f} mm, RPE {1000 * t['rpe_trans_rmse_m']:.1f} mm "
            "per frame" if t else "")
-    fruit = m.get("fruit")
-    fr = f"; {fruit.get('fruits_found', 0)} fruit fitted" if fruit else ""
-    print(f"reconstruct: {m['frames']} frames, {m['keyframes']} keyframes, mesh "
-          f"{m['mesh']['triangles']} triangles{err}{fr}; results in {out}")
+    fr = "" if r.fruits_found is None else f"; {r.fruits_found} fruit fitted"
+    print(f"reconstruct: {r.frames} frames, {r.keyframes} keyframes, mesh {r.triangles} "
+          f"triangles{err}{fr}; results in {out}")
     return 0
 
 
 def _cmd_count(args: argparse.Namespace) -> int:
-    from scenarios.count import count_files
+    from scenarios.commands.count import count_files
 
+    config = _command_config(args)
+    if args.show_config:
+        return _show_config(config)
     out = args.out or "runs/count"
     progress, close = _progress_bar()
     try:
-        s = count_files(args.images, out, method=args.method, model=args.model,
-                        scale=args.scale, progress=progress)
+        r = count_files(args.images, out, config, model=args.model, progress=progress)
     finally:
         close()
-    print(f"count: method {s['method']}, {len(s['images'])} images, {s['total']} fruit; "
-          f"counts.csv in {out}")
+    print(f"count: method {r.method}, {len(r.images)} images, {r.total} fruit; counts.csv in "
+          f"{out}")
     return 0
 
 
@@ -234,8 +348,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from scenarios.sweep import resolve_sweep, run_sweep
-    from scenarios.sweep_report import write_report
+    from scenarios.sweeps import resolve_sweep, run_sweep
+    from scenarios.sweeps.report import write_report
 
     sweep = resolve_sweep(args.sweep)
     bar = tqdm(desc=f"sweep {sweep.name}", unit="run", file=sys.stderr, dynamic_ncols=True)
@@ -249,8 +363,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                             f"{time.perf_counter() - start:.0f} s", refresh=True)
 
     try:
-        summary = run_sweep(sweep, args.out, backend=args.backend, workers=args.workers,
-                            address=args.address, progress=progress)
+        backend = {} if args.backend is None else {"backend": args.backend}
+        summary = run_sweep(sweep, args.out, workers=args.workers, address=args.address,
+                            progress=progress, **backend)
     finally:
         bar.close()
     line = (f"sweep {sweep.name}: {summary.total} runs ({summary.done} run, {summary.skipped} "
@@ -266,12 +381,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from scenarios.sweep_report import plot_from_args, read_results, totals_from_args, write_report
+    from scenarios.sweeps.report import plot_from_args, read_results, totals_from_args, write_report
 
     sweep, _ = read_results(args.sweep_dir)
     path = write_report(args.sweep_dir, plot_from_args(args.x, args.metric or [], sweep),
                         totals_from_args(args.total or []))
     print(f"report: {path}")
+    return 0
+
+
+def _cmd_results(args: argparse.Namespace) -> int:
+    from scenarios.commands.results import write_results
+
+    summary = write_results(args.runs, args.out)
+    for page, runs in summary.pages.items():
+        print(f"results: {page} ({len(runs)} run{'s' if len(runs) != 1 else ''})")
     return 0
 
 
@@ -303,45 +427,49 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--navdata", help="navdata CSV (testbed format)")
     g.add_argument("--mavlink", help="MAVLink .tlog")
     s.add_argument("--intrinsics", help="fx,fy,cx,cy (default: camera.txt beside the video)")
-    s.add_argument("--navdata-offset", type=float, default=0.0,
-                   help="seconds added to navdata time stamps")
-    s.add_argument("--fps", type=float, default=30.0, help="frame rate of image folders")
-    s.add_argument("--no-opencv", action="store_true", help="skip OpenCV's trackers")
+    _add_config_options(s, "scenarios.commands.pursue:PursueConfig", [
+        _Option("--navdata-offset", "navdata_offset_s", "seconds added to navdata time stamps"),
+        _Option("--fps", "folder_fps", "frame rate of image folders"),
+        _Option("--no-opencv", "compare_opencv", "skip OpenCV's trackers", const=False),
+        _Option("--ekf-params", "ekf_params", "parameter file of the filters")])
     s.add_argument("--out", help="output folder (default runs/pursue)")
     s.set_defaults(func=_cmd_pursue)
     s = sub.add_parser("fire", help="QuickBlaze fire detection on a video file or camera URL")
     s.add_argument("source", help="video file or camera URL")
-    s.add_argument("--detector", choices=["quickblaze", "flame", "smoke"], default="quickblaze")
-    s.add_argument("--no-video", action="store_true", help="skip the annotated video")
-    s.add_argument("--params", help="QuickBlaze parameter YAML (default: the calibrated one)")
+    s.add_argument("--params", help="QuickBlaze parameter YAML (default: the calibrated "
+                   "scenarios/params/quickblaze.yaml)")
+    _add_config_options(s, "scenarios.commands.fire:FireCommandConfig", [
+        _Option("--detector", "detector", "quickblaze, flame or smoke"),
+        _Option("--no-video", "write_video", "skip the annotated video", const=False)])
     s.add_argument("--out", help="output folder (default runs/fire)")
     s.set_defaults(func=_cmd_fire)
     s = sub.add_parser("reconstruct", help="RGB-D odometry, TSDF fusion and fruit ellipsoid "
                        "fits on a TUM RGB-D folder (chapter 6)")
     s.add_argument("folder", help="TUM RGB-D folder (rgb.txt, depth.txt, rgb/, depth/)")
     s.add_argument("--intrinsics", help="fx,fy,cx,cy (default: the folder's intrinsics.txt)")
-    s.add_argument("--depth-scale", type=float, default=5000.0,
-                   help="depth PNG units per metre (TUM: 5000)")
+    s.add_argument("--depth-scale", type=float, help="depth PNG units per metre (default: the "
+                   "TUM reader's, 5000)")
     s.add_argument("--masks", help="folder of fruit masks named after the colour images")
     s.add_argument("--skip-missing", action="store_true",
                    help="drop frames whose listed image files are absent (default: error)")
-    s.add_argument("--fruits", type=int, help="number of fruits (default: chosen by BIC)")
-    s.add_argument("--engine", choices=["dvo", "open3d"], default="dvo",
-                   help="odometry: DVO-style (default) or Open3D's RGB-D odometry")
-    s.add_argument("--voxel", type=float, default=0.005, help="TSDF voxel size in metres")
-    s.add_argument("--depth-max", type=float, default=1.4,
-                   help="ignore depth beyond this many metres (Carmine 1.09: 1.4)")
-    s.add_argument("--weighting", choices=["dissertation", "constant"], default="constant",
-                   help="TSDF update: Open3D's constant weights (default) or Eqs. 6.12-6.16")
-    s.add_argument("--seed", type=int, default=0, help="seed of clustering and MSAC")
+    s.add_argument("--seed", type=int, help="seed of the clustering and MSAC")
+    _add_config_options(s, "scenarios.commands.reconstruct:ReconstructConfig", [
+        _Option("--fruits", "fruits", "number of fruits (null: chosen by BIC)"),
+        _Option("--engine", "tracking.engine", "odometry: dvo or open3d (Open3D's RGB-D "
+                "odometry, the baseline)"),
+        _Option("--voxel", "fusion.voxel_size_m", "TSDF voxel size in metres"),
+        _Option("--depth-max", "fusion.depth_max_m", "ignore depth beyond this many metres"),
+        _Option("--weighting", "fusion.weighting", "TSDF update: constant (Open3D's) or "
+                "dissertation (Eqs. 6.12-6.16)")])
     s.add_argument("--out", help="output folder (default runs/reconstruct)")
     s.set_defaults(func=_cmd_reconstruct)
     s = sub.add_parser("count", help="count mango fruit in images, methods A-D (chapter 5)")
     s.add_argument("images", nargs="+", help="image files or folders")
-    s.add_argument("--method", required=True, choices=["A", "B", "C", "D"])
     s.add_argument("--model", help="model folder (default: trained on the synthetic "
                    "calibration set on first use, then cached)")
-    s.add_argument("--scale", type=float, help="image width / 4752 (default: from the image)")
+    _add_config_options(s, "scenarios.commands.count:CountCommandConfig", [
+        _Option("--method", "method", "A, B, C or D (required)"),
+        _Option("--scale", "scale", "image width / 4752 (null: from each image's width)")])
     s.add_argument("--out", help="output folder (default runs/count)")
     s.set_defaults(func=_cmd_count)
     s = sub.add_parser("segment", help="dense fruit segmentation on image files (chapter 4)")
@@ -351,13 +479,13 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--masks", required=True, help="folder of masks (matched by file stem) or a "
                    "VIA annotation JSON")
     t.add_argument("--out", required=True, help="model file to write (.npz)")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--neighbours", type=int, default=2, help="N: superpixels within N hops "
-                   "join each histogram (default 2, the chapter's best)")
-    t.add_argument("--superpixels", choices=["quickshift", "slic"], default="quickshift")
-    t.add_argument("--no-crf", action="store_true", help="no CRF post-processing")
-    t.add_argument("--max-side", type=int, help="downscale images whose longer side exceeds "
-                   "this")
+    _add_config_options(t, "scenarios.commands.segment:SegmentTrainConfig", [
+        _Option("--seed", "seed", "seed of the dictionary and the SVM's sampling"),
+        _Option("--neighbours", "segmentation.neighbours", "N: superpixels within N hops join "
+                "each histogram (4.3's best: 2)"),
+        _Option("--superpixels", "segmentation.superpixels.method", "quickshift or slic"),
+        _Option("--no-crf", "segmentation.use_crf", "no CRF post-processing", const=False),
+        _Option("--max-side", "max_side", "downscale images whose longer side exceeds this")])
     t.set_defaults(func=_cmd_segment)
     t = seg.add_parser("predict", help="segment images with a trained model")
     t.add_argument("model", help="model file written by segment train")
@@ -368,8 +496,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_cmd_segment)
     s = sub.add_parser("sweep", help="run a sweep: scenarios x overrides x seeds")
     s.add_argument("sweep", help="sweep name (testbed list) or sweep YAML file")
-    s.add_argument("--backend", choices=["local", "ray"], default="local",
-                   help="local process pool (default) or Ray")
+    s.add_argument("--backend", help="local (a process pool, the default) or ray")
     s.add_argument("--workers", type=int, help="worker processes / local Ray CPUs (default: "
                    "every core)")
     s.add_argument("--address", help="Ray cluster address (with --backend ray; default: a "
@@ -387,6 +514,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pooled ratio of two metric columns summed over the seeds, e.g. "
                    "hits/fruits (repeatable; default: the sweep file's totals)")
     s.set_defaults(func=_cmd_report)
+    s = sub.add_parser("results", help="write each family's results page from finished runs "
+                       "and sweeps")
+    s.add_argument("runs", nargs="+", help="run or sweep folders, or folders holding them")
+    s.add_argument("--out", default="docs/results", help="folder of the pages (default "
+                   "docs/results; only the pages of the families found are replaced)")
+    s.set_defaults(func=_cmd_results)
     s = sub.add_parser("demo", help=f"run the default scenario ({DEMO_SCENARIO})")
     s.add_argument("--seed", type=int)
     s.add_argument("--out")

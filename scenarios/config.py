@@ -53,6 +53,13 @@ def _convert(tp: Any, value: Any, path: str, base: Any = None) -> Any:
     if tp is Any:
         return value
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+        presets = getattr(tp, "presets", None)
+        if isinstance(value, str) and presets is not None:
+            named = presets()
+            if value not in named:
+                raise ConfigError(f"{path}: unknown {tp.__name__} preset {value!r}; available: "
+                                  f"{sorted(named)} (or a mapping of its fields)")
+            return named[value]
         if not isinstance(value, Mapping):
             raise ConfigError(f"{path or '<root>'}: expected a mapping for {tp.__name__}, got "
                               f"{type(value).__name__} {value!r}")
@@ -119,6 +126,9 @@ def _convert(tp: Any, value: Any, path: str, base: Any = None) -> Any:
 def build(cls: type[T], data: Mapping[str, Any] | None, path: str = "",
           base: Any = None) -> T:
     """Build dataclass ``cls`` from a mapping, validating every key and value.
+
+    A dataclass with a ``presets()`` class method (name -> instance) may also be given by
+    name, e.g. ``camera: ardrone2`` for :class:`sim.sensors.CameraPreset`.
 
     Keys the mapping leaves out keep their values in ``base`` (an instance of ``cls``) when it
     is given, else the field's default. A nested mapping updates the nested default the same

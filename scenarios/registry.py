@@ -8,45 +8,76 @@ A scenario file::
     description: ...
     tags: [smoke, rgbd]
     seed: 1                   # default seed
+    tuning_seeds: [1]         # seeds used to tune, calibrate or choose anything (optional)
     config: {...}             # validated against the runner's configuration dataclass
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import importlib
 import os
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
+from scenarios import LIBRARY_DIR
 from scenarios.config import ConfigError, load_yaml_spec, resolve_named
 
-__all__ = ["LIBRARY_DIR", "RUNNERS", "Runner", "ScenarioSpec", "get_runner", "library",
-           "load_spec", "resolve"]
+__all__ = ["LIBRARY_DIR", "RUNNERS", "Family", "Runner", "RunnerEntry", "ScenarioSpec",
+           "get_runner", "library", "load_spec", "resolve"]
 
-LIBRARY_DIR = Path(__file__).parent / "library"
 
-#: runner name -> module defining ``CONFIG`` (a dataclass type) and ``run(config, ctx)``
-RUNNERS: dict[str, str] = {
-    "rgbd_orbit": "scenarios.rgbd_orbit",
-    "pursuit": "scenarios.pursuit",
-    "pursuit_fit": "scenarios.pursuit_fit",
-    "pursuit_localization": "scenarios.pursuit_localization",
-    "pursuit_experiment1": "scenarios.pursuit_experiment1",
-    "fire_benchmark": "scenarios.fire_benchmark",
-    "fire_calibrate": "scenarios.fire_calibrate",
-    "field_segmentation": "scenarios.field_segmentation",
-    "field_mock": "scenarios.field_mock",
-    "ellipsoid_robustness": "scenarios.ellipsoid_robustness",
-    "mango_counting": "scenarios.mango_counting",
+class Family(enum.StrEnum):
+    """The five algorithm families (the dissertation's chapters) and the shared foundation."""
+
+    FIRE = "fire"                      # chapter 2
+    PURSUIT = "pursuit"                # chapter 3
+    SEGMENTATION = "segmentation"      # chapter 4
+    COUNTING = "counting"              # chapter 5
+    RECONSTRUCTION = "reconstruction"  # chapter 6
+    FOUNDATION = "foundation"          # scenes, sensors and recordings
+
+
+class RunnerEntry(NamedTuple):
+    """Where a runner lives and which family's results it belongs to."""
+
+    entry: str      # ``"module:function"`` of its ``run(config, ctx) -> RunOutcome``
+    family: Family
+
+
+#: runner name -> its entry point and family; the type of the function's ``config`` argument is
+#: the runner's configuration dataclass
+RUNNERS: dict[str, RunnerEntry] = {
+    "rgbd_orbit": RunnerEntry("scenarios.runners.rgbd_orbit:run", Family.FOUNDATION),
+    "pursuit": RunnerEntry("scenarios.runners.pursuit:run", Family.PURSUIT),
+    "pursuit_fit": RunnerEntry("scenarios.runners.pursuit_experiments:fit_run", Family.PURSUIT),
+    "pursuit_localization": RunnerEntry("scenarios.runners.pursuit_experiments:localization_run",
+                                        Family.PURSUIT),
+    "pursuit_experiment1": RunnerEntry("scenarios.runners.pursuit_experiments:experiment1_run",
+                                       Family.PURSUIT),
+    "fire_benchmark": RunnerEntry("scenarios.runners.fire_benchmark:run", Family.FIRE),
+    "fire_calibrate": RunnerEntry("scenarios.runners.fire_calibrate:run", Family.FIRE),
+    "field_segmentation": RunnerEntry("scenarios.runners.field_segmentation:run",
+                                      Family.SEGMENTATION),
+    "field_mock": RunnerEntry("scenarios.runners.field_mock:run", Family.RECONSTRUCTION),
+    "ellipsoid_robustness": RunnerEntry("scenarios.runners.ellipsoid_robustness:run",
+                                        Family.RECONSTRUCTION),
+    "mango_counting": RunnerEntry("scenarios.runners.mango_counting:run", Family.COUNTING),
 }
 
 
 @dataclass(frozen=True)
 class ScenarioSpec:
-    """A scenario as declared in its file (configuration not yet resolved)."""
+    """A scenario as declared in its file (configuration not yet resolved).
+
+    ``tuning_seeds`` are the seeds used to tune, calibrate or choose anything about this
+    scenario (its parameters, its protocol, a method's variant); a test that asserts a
+    dissertation bar must not run on them (``tests/scenarios/honest_seeds.bar_seed``).
+    """
 
     name: str
     runner: str
@@ -54,8 +85,15 @@ class ScenarioSpec:
     description: str = ""
     tags: tuple[str, ...] = ()
     seed: int = 0
+    #: seeds used to tune, calibrate or choose anything about this scenario; bar tests avoid them
+    tuning_seeds: tuple[int, ...] = ()
     config: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+
+    @property
+    def family(self) -> Family:
+        """The family of its runner, whose results page it belongs to."""
+        return RUNNERS[self.runner].family
 
     @property
     def id(self) -> str:
@@ -103,8 +141,10 @@ def get_runner(name: str) -> Runner:
     """Import and return a runner by name."""
     if name not in RUNNERS:
         raise ConfigError(f"unknown runner {name!r}; available: {sorted(RUNNERS)}")
-    mod = importlib.import_module(RUNNERS[name])
-    cfg = getattr(mod, "CONFIG", None)
+    module, _, attr = RUNNERS[name].entry.partition(":")
+    run = getattr(importlib.import_module(module), attr)
+    cfg = typing.get_type_hints(run).get("config")
     if cfg is None or not dataclasses.is_dataclass(cfg):
-        raise ConfigError(f"runner module {RUNNERS[name]} defines no CONFIG dataclass")
-    return Runner(name, cfg, mod.run)
+        raise ConfigError(f"runner {RUNNERS[name].entry} has no configuration dataclass as the "
+                          "type of its 'config' argument")
+    return Runner(name, cfg, run)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import platform
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,7 +27,7 @@ from scenarios.config import ConfigError, apply_overrides, build, to_dict
 from scenarios.registry import ScenarioSpec, get_runner
 
 __all__ = ["Progress", "RunContext", "RunOutcome", "default_out_dir", "flatten_metrics",
-           "resolve_config", "run_scenario", "save_figure"]
+           "provenance", "resolve_config", "run_scenario", "save_figure"]
 
 log = logging.getLogger(__name__)
 
@@ -101,6 +102,34 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def provenance() -> dict[str, str]:
+    """Where and when a result was made: ``commit``, ``machine``, ``date_utc``.
+
+    ``commit`` is the testbed's git commit (``+dirty`` when its tree has uncommitted changes),
+    or ``unknown`` outside a git checkout. Written to ``timing.json`` and ``sweep.json``, never to
+    ``metrics.json`` (which must depend on the seed and configuration only).
+    """
+    import datetime
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    commit = "unknown"
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+                              capture_output=True, text=True, timeout=10)
+        if head.returncode == 0:
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                    "--untracked-files=no"], capture_output=True, text=True,
+                                   timeout=10)
+            commit = head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"commit": commit,
+            "machine": f"{platform.node()} ({platform.processor() or platform.machine()}, "
+                       f"{os.cpu_count()} cores)",
+            "date_utc": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M")}
+
+
 def save_figure(fig: Any, path: str | Path, *, dpi: int = 100) -> str:
     """Save a matplotlib figure as PNG atomically and close it; returns the file name."""
     import matplotlib.pyplot as plt
@@ -160,7 +189,8 @@ def run_scenario(spec: ScenarioSpec, *, seed: int | None = None,
         raise ConfigError(f"seed: expected a non-negative integer, got {seed}")
     runner = get_runner(spec.runner)
     out = Path(out_dir) if out_dir is not None else default_out_dir(spec, seed)
-    resolved = {"scenario": spec.name, "id": spec.id, "runner": spec.runner, "seed": seed,
+    resolved = {"scenario": spec.name, "id": spec.id, "runner": spec.runner,
+                "family": spec.family.value, "seed": seed,
                 "overrides": list(overrides), "config": to_dict(config)}
     with atomic_dir(out) as tmp:
         write_text_atomic(tmp / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
@@ -172,8 +202,7 @@ def run_scenario(spec: ScenarioSpec, *, seed: int | None = None,
         metrics = _jsonable(outcome.metrics)
         write_text_atomic(tmp / "metrics.json", json.dumps(metrics, indent=2, sort_keys=True)
                           + "\n")
-        timing = {"machine": f"{platform.node()} ({platform.processor() or platform.machine()})",
-                  **{k: round(v, 6) for k, v in ctx.timings.items()}}
+        timing = {**provenance(), **{k: round(v, 6) for k, v in ctx.timings.items()}}
         write_text_atomic(tmp / "timing.json", json.dumps(timing, indent=2) + "\n")
         write_text_atomic(tmp / "report.md", _report(spec, seed, overrides, metrics, outcome,
                                                      ctx.timings))

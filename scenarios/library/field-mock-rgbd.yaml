@@ -8,5 +8,8 @@ description: >
   ellipsoids and label images.
 tags: [segmentation, reconstruction, rgbd]
 seed: 1
+# tuning seeds: the pipeline's defaults were chosen on seed 1: constant TSDF weights, BIC cleanup,
+# SIFT fit from MSAC, 400 frames, the keyframe rule (session note of 2026-12-14).
+tuning_seeds: [1]
 config:
   frames: 400

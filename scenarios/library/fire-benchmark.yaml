@@ -6,4 +6,8 @@ description: >
   videos; Tables 2.3-2.5 for QuickBlaze and the two single-stream detectors.
 tags: [fire, paper-table-2.3, slow]
 seed: 2
+# tuning seeds: 2: the bar fell short here (7 of 20 fires), then the smoke grid was widened (T,
+# tau down to 6) and growth.repeat_windows added (99de463). 1: its videos (seed * 1000 + i) and
+# backgrounds share their seeds with the calibration set (fire-calibration at seed 1).
+tuning_seeds: [1, 2]
 config: {set: benchmark, duration_s: 10.0, fps: 15.0}

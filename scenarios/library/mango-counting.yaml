@@ -8,4 +8,8 @@ description: >
   Table 5.5-style breakdown of error causes.
 tags: [counting, paper-table-5.4, paper-fig-5.3, slow]
 seed: 1
+# tuning seeds: 1: the calibration objective was chosen on its validation sets ("not fully blind",
+# bfb9e84). 2, 3: 20 images per set adopted after method B fell short on them (ae4db9d). Method C
+# trials on 1-3.
+tuning_seeds: [1, 2, 3]
 config: {}

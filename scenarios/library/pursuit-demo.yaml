@@ -8,8 +8,9 @@ description: >
 tags: [pursuit, demo, smoke]
 seed: 2
 config:
-  duration_s: 20.0
   sample_frames: 5
-  world: {scene: park, path_kind: stop_and_go, path_length_m: 30.0, speed_mps: 1.2,
-          occluders: 3, occluder_offset_m: 1.5, occluder_spacing_m: 7.0, bystanders: 2}
-  follower: {lateral_offset_m: 3.0, distance_m: 3.5}
+  flight:
+    duration_s: 20.0
+    world: {scene: park, path: {kind: stop_and_go, length_m: 30.0, speed_mps: 1.2},
+            occluders: 3, occluder_offset_m: 1.5, occluder_spacing_m: 7.0, bystanders: 2}
+    follower: {lateral_offset_m: 3.0, distance_m: 3.5}

@@ -6,8 +6,10 @@ description: >
   flights (seeds 1001-1004, disjoint from the evaluation seeds). Writes joint_ekf.yaml.
 tags: [pursuit, fit, slow]
 seed: 0
+# tuning seeds: world seeds of the training flights (training_seeds offset by this run's seed, 0).
+tuning_seeds: [1001, 1002, 1003, 1004]
 config:
   training_seeds: [1001, 1002, 1003, 1004]
   noise_levels: [0.05, 0.15, 0.3, 0.1]
-  flight: {duration_s: 20.0, path_kind: zigzag, path_length_m: 40.0}
+  flight: {duration_s: 20.0, world: {path: {kind: zigzag, length_m: 40.0}}}
   max_iterations: 8

@@ -7,6 +7,9 @@ description: >
   the paired test at 15 %.
 tags: [pursuit, paper-fig-3.7, slow]
 seed: 1
+# tuning seeds: world seeds the joint EKF was fitted on (pursuit-ekf-fit); this scenario flies
+# world seeds seed .. seed + seeds - 1.
+tuning_seeds: [1001, 1002, 1003, 1004]
 config:
   seeds: 10
-  flight: {duration_s: 30.0, path_kind: zigzag, path_length_m: 60.0}
+  flight: {duration_s: 30.0, world: {path: {kind: zigzag, length_m: 60.0}}}

@@ -6,6 +6,7 @@ description: >
 tags: [pursuit, paper-fig-3.9]
 seed: 1
 config:
-  duration_s: 30.0
-  world: {scene: corridor, path_kind: stop_and_go, path_length_m: 30.0, speed_mps: 1.1}
-  follower: {distance_m: 3.5}
+  flight:
+    duration_s: 30.0
+    world: {scene: corridor, path: {kind: stop_and_go, length_m: 30.0, speed_mps: 1.1}}
+    follower: {distance_m: 3.5}

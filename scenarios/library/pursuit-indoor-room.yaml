@@ -6,6 +6,7 @@ description: >
 tags: [pursuit, paper-fig-3.9]
 seed: 1
 config:
-  duration_s: 30.0
-  world: {scene: room, path_kind: loop, path_length_m: 30.0, speed_mps: 1.0, area_half_size_m: 6.0}
-  follower: {distance_m: 3.5}
+  flight:
+    duration_s: 30.0
+    world: {scene: room, path: {kind: loop, length_m: 30.0, speed_mps: 1.0, area_half_size_m: 6.0}}
+    follower: {distance_m: 3.5}

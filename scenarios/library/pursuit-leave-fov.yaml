@@ -6,7 +6,12 @@ description: >
   person walks random waypoints.
 tags: [pursuit, paper-table-3.1]
 seed: 1
+# tuning seeds: 1: the tracker was tuned on it (the seed-3 Experiment IV test says "not the seed
+# the tracker was tuned on", 4cb8838). 3: that test's seed while the tracker was still being
+# changed (545afbc changed the reported box after it).
+tuning_seeds: [1, 3]
 config:
-  duration_s: 40.0
-  world: {scene: park, path_kind: random, path_length_m: 60.0, speed_mps: 1.0, area_half_size_m: 7.0}
-  follower: {look_away_every_s: 8.0, look_away_s: 2.5, look_away_rad: 1.05, sloppiness: 0.2}
+  flight:
+    duration_s: 40.0
+    world: {scene: park, path: {kind: random, length_m: 60.0, speed_mps: 1.0, area_half_size_m: 7.0}}
+    follower: {look_away_every_s: 8.0, look_away_s: 2.5, look_away_rad: 1.05, sloppiness: 0.2}

@@ -7,6 +7,10 @@ description: >
   12 noise levels x 10 seeds.
 tags: [pursuit, paper-fig-3.7, sweep-unit]
 seed: 1
+# tuning seeds: world seeds the joint EKF was fitted on (pursuit-ekf-fit); the run's seed is the
+# world seed.
+tuning_seeds: [1001, 1002, 1003, 1004]
 config:
-  odometry_noise_level: 0.15
-  flight: {duration_s: 30.0, path_kind: zigzag, path_length_m: 60.0}
+  flight:
+    duration_s: 30.0
+    world: {path: {kind: zigzag, length_m: 60.0}, navdata: {odometry_noise_level: 0.15}}

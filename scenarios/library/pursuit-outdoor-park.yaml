@@ -7,6 +7,7 @@ description: >
 tags: [pursuit, benchmark]
 seed: 1
 config:
-  duration_s: 60.0
-  vehicle: outdoor
-  world: {scene: park, path_kind: random, path_length_m: 80.0, speed_mps: 1.3, area_half_size_m: 10.0, bystanders: 2}
+  flight:
+    duration_s: 60.0
+    world: {scene: park, drone: outdoor, bystanders: 2,
+            path: {kind: random, length_m: 80.0, speed_mps: 1.3, area_half_size_m: 10.0}}

@@ -6,5 +6,6 @@ description: >
 tags: [pursuit, smoke]
 seed: 1
 config:
-  duration_s: 30.0
-  world: {scene: park, path_kind: straight, path_length_m: 40.0, speed_mps: 1.2}
+  flight:
+    duration_s: 30.0
+    world: {scene: park, path: {kind: straight, length_m: 40.0, speed_mps: 1.2}}

@@ -6,5 +6,6 @@ description: >
 tags: [pursuit]
 seed: 1
 config:
-  duration_s: 30.0
-  world: {scene: park, path_kind: zigzag, path_length_m: 45.0, speed_mps: 1.4, zigzag_amplitude_m: 2.0}
+  flight:
+    duration_s: 30.0
+    world: {scene: park, path: {kind: zigzag, length_m: 45.0, speed_mps: 1.4, zigzag_amplitude_m: 2.0}}

@@ -3,25 +3,32 @@
 from __future__ import annotations
 
 import csv
+import json
 from dataclasses import replace
+from pathlib import Path
 
 import cv2
+import numpy as np
 import pytest
 
 from scenarios.cli import main
-from scenarios.count import load_models, save_models
-from scenarios.mango_counting import MangoCountingConfig, train_models
+from scenarios.commands.count import load_models, models_config, save_models
+from scenarios.runners.mango_counting import MangoCountingConfig, count_image, train_models
 from sim.mango import MangoImagingParams, image_set
+from tests.algorithms.counting import scene
 
 SMALL = MangoImagingParams(width=594, height=396)
 
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
+    """A small model folder (2 calibration images, method C at the images' own 594x396 so that
+    its tiny segmenter finds fruit) and two simulated images of set 1 with their truth."""
     base = tmp_path_factory.mktemp("count")
     cal = image_set("calibration", 3, 2, imaging=SMALL)
     config = MangoCountingConfig()
-    config = replace(config, method_c=replace(config.method_c, width=360, height=240),
+    config = replace(config, method_c=replace(config.method_c, width=SMALL.width,
+                                              height=SMALL.height),
                      segmentation=replace(config.segmentation, words=20,
                                           dictionary_descriptors=20000),
                      neighbour_candidates=[1])
@@ -31,25 +38,68 @@ def setup(tmp_path_factory):
     save_models(models, base / "model")
     images = base / "images"
     images.mkdir()
+    truth = {}
     for k, im in enumerate(image_set("1", 3, 2, imaging=SMALL)):
         cv2.imwrite(str(images / f"tree{k}.png"), cv2.cvtColor(im.rgb, cv2.COLOR_RGB2BGR))
-    return base
+        truth[f"tree{k}.png"] = im
+    return base, truth
+
+
+def _run(folder, method, out, scale, model, capsys):
+    assert main(["count", str(folder), "--method", method, "--out", str(out), "--scale",
+                 str(scale), "--model", str(model)]) == 0
+    assert f"method {method}, " in capsys.readouterr().out
+    rows = list(csv.DictReader((out / "counts.csv").open()))
+    assert rows and set(rows[0]) == {"image", "count"}
+    return {r["image"]: int(r["count"]) for r in rows}
 
 
 @pytest.mark.parametrize("method", ["A", "B", "C", "D"])
-def test_count_writes_one_row_per_image(setup, method, capsys):
-    out = setup / f"out_{method}"
-    args = ["count", str(setup / "images"), "--method", method, "--out", str(out),
-            "--scale", str(SMALL.scale), "--model", str(setup / "model")]
-    assert main(args) == 0
-    assert f"method {method}, 2 images" in capsys.readouterr().out
-    rows = list(csv.DictReader((out / "counts.csv").open()))
-    assert [r.keys() for r in rows][0] == {"image", "count"}
-    assert len(rows) == 2 and all(int(r["count"]) >= 0 for r in rows)
-    assert len(list(out.glob("*_overlay.png"))) == 2
+def test_count_writes_the_methods_own_counts(setup, method, capsys):
+    """Each row is exactly what the method counts on that image with the folder's models
+    (loss-less PNG, same scale), the overlays and counts.json agree; method B, the one whose
+    bar holds, is within 2 fruit of the truth on each image (measured 13/14 and 12/12)."""
+    base, truth = setup
+    out = base / f"out_{method}"
+    counts = _run(base / "images", method, out, SMALL.scale, base / "model", capsys)
+    models = load_models(base / "model")
+    config = models_config(models)
+    expected = {name: count_image(method, im.rgb, SMALL.scale, models, config)
+                for name, im in truth.items()}
+    assert counts == {name: r.count for name, r in expected.items()}
+    assert sum(counts.values()) > 0, "the small models count nothing: the check has no teeth"
+    summary = json.loads((out / "counts.json").read_text())
+    assert summary["total"] == sum(counts.values())
+    for row in summary["images"]:
+        r = expected[Path(row["image"]).name]
+        got = np.array(row["centres_xy"], float).reshape(-1, 2)
+        assert np.array_equal(got, r.centres_xy().round(1))
+    assert sorted(p.name for p in out.glob("*_overlay.png")) == [
+        "tree0_overlay.png", "tree1_overlay.png"]
+    if method == "B":
+        for name, im in truth.items():
+            assert abs(counts[name] - im.true_count) <= 2, (name, counts[name], im.true_count)
+
+
+def test_method_a_counts_generated_canopies_with_known_fruit(setup, tmp_path, capsys):
+    """Generated canopies (``tests.algorithms.counting.scene``: 14 fruit, a trunk and a white
+    sign): with the folder's defaults method A counts at least 80 % of the fruit and at most one
+    more than there are, as its unit test finds on the same scenes."""
+    base, _ = setup
+    folder = tmp_path / "scenes"
+    folder.mkdir()
+    scenes = {f"scene{s}.png": scene(s) for s in (0, 3)}
+    for name, sc in scenes.items():
+        cv2.imwrite(str(folder / name), cv2.cvtColor(sc.rgb, cv2.COLOR_RGB2BGR))
+    sc0 = next(iter(scenes.values()))
+    counts = _run(folder, "A", tmp_path / "out", sc0.scale, base / "model", capsys)
+    for name, sc in scenes.items():
+        n = len(sc.centres_xy)
+        assert 0.8 * n <= counts[name] <= n + 1, (name, counts[name], n)
 
 
 def test_model_folder_round_trip_and_bad_input(setup, tmp_path, capsys):
+    setup, _ = setup
     models = load_models(setup / "model")
     assert set(models) >= {"B", "C", "method_c_params"}
     bad = tmp_path / "bad"

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-import scenarios.field_segmentation as fs
+import scenarios.runners.field_segmentation as fs
 from scenarios.registry import resolve
 from scenarios.runner import run_scenario
 

@@ -9,7 +9,7 @@ from algorithms.fire.quickblaze import QuickBlazeParams
 from algorithms.types import ImageFrame
 from recordings.errors import RecordingFormatError
 from recordings.video import VideoWriter
-from scenarios.fire import run_fire
+from scenarios.commands.fire import FireCommandConfig, run_fire
 from tests.algorithms.fire.test_quickblaze import balloon_frames, flame_frames
 
 
@@ -20,23 +20,27 @@ def write(path, frames, fps=15.0):
     return path
 
 
-def calibrated():
+def calibrated(**kwargs):
     p = QuickBlazeParams()
-    return replace(p, flow=replace(p.flow, growth_threshold=0.2))
+    return FireCommandConfig(params=replace(p, flow=replace(p.flow, growth_threshold=0.2)),
+                             **kwargs)
+
+
+NO_VIDEO = FireCommandConfig(write_video=False)
 
 
 def test_fire_events_on_a_synthetic_flame(tmp_path):
     video = write(tmp_path / "flame.avi", flame_frames())
-    ev = run_fire(video, out_dir=tmp_path / "out", params=calibrated())
+    ev = run_fire(video, calibrated(), out_dir=tmp_path / "out")
     saved = json.loads((tmp_path / "out" / "events.json").read_text())
-    assert saved == ev
-    assert ev["frames"] == 30 and ev["first_alarm_frame"] is not None
-    assert ev["alarm_frames"] == sum(ev["flags"]) > 0 and ev["fps"] > 0
-    assert str(ev["first_alarm_frame"]) in ev["regions"]
+    assert saved == ev.events() and saved["detector"] == "quickblaze"
+    assert ev.frames == 30 and ev.first_alarm_frame is not None
+    assert ev.alarm_frames == sum(ev.flags) > 0 and ev.fps > 0
+    assert str(ev.first_alarm_frame) in ev.regions
     assert (tmp_path / "out" / "annotated.mp4").is_file()
-    quiet = run_fire(write(tmp_path / "balloon.avi", balloon_frames()), out_dir=tmp_path / "b",
-                     params=calibrated(), write_video=False)
-    assert quiet["first_alarm_frame"] is None and quiet["alarm_frames"] == 0
+    quiet = run_fire(write(tmp_path / "balloon.avi", balloon_frames()),
+                     calibrated(write_video=False), out_dir=tmp_path / "b")
+    assert quiet.first_alarm_frame is None and quiet.alarm_frames == 0
 
 
 def test_fire_bad_and_odd_inputs(tmp_path):
@@ -51,14 +55,14 @@ def test_fire_bad_and_odd_inputs(tmp_path):
     with pytest.raises(RecordingFormatError, match="zero.avi: contains no decodable frame"):
         run_fire(zero, out_dir=tmp_path / "x")
     black = write(tmp_path / "black.avi", [np.zeros((60, 80, 3), np.uint8)] * 10)
-    ev = run_fire(black, out_dir=tmp_path / "k", write_video=False)
-    assert ev["frames"] == 10 and ev["first_alarm_frame"] is None
+    ev = run_fire(black, NO_VIDEO, out_dir=tmp_path / "k")
+    assert ev.frames == 10 and ev.first_alarm_frame is None
     gray = tmp_path / "gray.avi"
     w = cv2.VideoWriter(str(gray), cv2.VideoWriter_fourcc(*"MJPG"), 10, (80, 60), isColor=False)
     for i in range(5):
         w.write(np.full((60, 80), 40 * i, np.uint8))
     w.release()
-    assert run_fire(gray, out_dir=tmp_path / "g", write_video=False)["frames"] == 5
+    assert run_fire(gray, NO_VIDEO, out_dir=tmp_path / "g").frames == 5
     assert not (tmp_path / "x").exists()  # failed runs leave no partial output
 
 
@@ -67,5 +71,5 @@ def test_real_clip(shared_data, tmp_path):
     clip = shared_data / "fire" / "S02_smoke_element_on_black_every5th.mp4"
     if not clip.exists():
         pytest.skip("clip not present")
-    ev = run_fire(clip, out_dir=tmp_path / "s", write_video=False)
-    assert ev["frames"] == 102 and len(ev["flags"]) == 102
+    ev = run_fire(clip, NO_VIDEO, out_dir=tmp_path / "s")
+    assert ev.frames == 102 and len(ev.flags) == 102

@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import scenarios.mango_counting as mc
+import scenarios.runners.mango_counting as mc
 from algorithms.counting.method_a import count_method_a
-from scenarios.mango_counting import MangoCountingConfig, calibrate, calibration_score
+from scenarios.runners.mango_counting import MangoCountingConfig, calibrate, calibration_score
 from sim.mango import MangoImagingParams, image_set
 
 

@@ -56,11 +56,11 @@ def test_real_tum_frames_give_a_trajectory_mesh_and_ate(shared_data, tmp_path, c
 def test_mock_field_with_masks_fits_both_fruits(mock_recording, tmp_path):
     """The pipeline with masks on a 320x240 copy: DVO at full resolution (``last_level=0``)
     sees what the default (``last_level=1``) sees at 640x480."""
-    from algorithms.reconstruction.odometry import DvoParams, TrackerParams
-    from scenarios.reconstruct import ReconstructConfig, reconstruct_folder
+    from algorithms.reconstruction.odometry import CameraTrackingParams, DvoParams
+    from scenarios.commands.reconstruct import ReconstructConfig, reconstruct_folder
 
     out = tmp_path / "out"
-    config = ReconstructConfig(fruits=2, tracking=TrackerParams(dvo=DvoParams(last_level=0)))
+    config = ReconstructConfig(fruits=2, tracking=CameraTrackingParams(dvo=DvoParams(last_level=0)))
     reconstruct_folder(mock_recording / "recording", out, masks=mock_recording.parent / "masks",
                        config=config)
     fits = json.loads((out / "fits.json").read_text())

@@ -13,7 +13,7 @@ from scenarios.runner import resolve_config, run_scenario
 #: per-runner overrides that make a run small enough for the default test suite
 SMALL = {
     "rgbd_orbit": ["camera.width=160", "camera.height=120", "orbit.frames=5"],
-    "pursuit": ["duration_s=0.6", "sample_frames=2"],
+    "pursuit": ["flight.duration_s=0.6", "sample_frames=2"],
     "pursuit_fit": ["training_seeds=[1001]", "noise_levels=[0.1]", "flight.duration_s=2",
                     "max_iterations=1"],
     "pursuit_localization": ["flight.duration_s=3"],
@@ -42,6 +42,24 @@ SMALL = {
                    "reconstruction.pipeline.keyframe_min_baseline_m=0.0"],
 }
 
+#: what a runner's ``passed`` is at the small sizes above: True where it checks something
+#: that must hold at any size (a recording read back, a robustness ordering), None where it
+#: checks nothing there, "bar" where it is a dissertation bar's verdict, which needs the full
+#: run (the slow tests assert those, out of sample)
+PASSED_AT_SMALL_SIZE = {
+    "rgbd_orbit": True,            # the recording reproduces poses, depth and colour
+    "pursuit": True,               # the flight's recording reads back; no crash
+    "pursuit_fit": None,
+    "pursuit_localization": None,
+    "fire_benchmark": None,        # judged on the benchmark set only (small runs use calibration)
+    "fire_calibrate": None,        # a search: its rules are reported, not checked
+    "ellipsoid_robustness": True,  # the direct fit is worse than MSAC once outliers are there
+    "field_segmentation": None,    # Table 4.1's bars are on fruit targets (small runs: plant)
+    "pursuit_experiment1": "bar",
+    "field_mock": "bar",
+    "mango_counting": "bar",
+}
+
 SCENARIOS = sorted(library())
 
 
@@ -50,6 +68,7 @@ def test_library_is_not_empty_and_every_runner_has_small_settings():
     for name in SCENARIOS:
         spec = resolve(name)
         assert spec.runner in SMALL, f"add small overrides for runner {spec.runner}"
+        assert spec.runner in PASSED_AT_SMALL_SIZE, f"say what {spec.runner} checks when small"
         get_runner(spec.runner)
         config, seed = resolve_config(spec)
         assert isinstance(seed, int)
@@ -70,10 +89,11 @@ def test_same_seed_same_metrics_different_seed_differs(name, tmp_path):
     cfg = yaml.safe_load((a / "config.yaml").read_text())
     assert cfg["seed"] == 3 and cfg["scenario"] == name and "config" in cfg
     assert not list(tmp_path.glob(".*part"))  # no temporary folders left behind
-    # their bars need the full runs (slow tests, or the scenario's own report)
-    if spec.runner not in ("pursuit_experiment1", "field_segmentation", "field_mock",
-                           "mango_counting"):
-        assert out_a.passed is not False, json.loads(ma)
+    expected = PASSED_AT_SMALL_SIZE[spec.runner]
+    if expected == "bar":  # a verdict is given; its value needs the full run (slow tests)
+        assert isinstance(out_a.passed, bool), out_a.passed
+    else:
+        assert out_a.passed is expected, (out_a.passed, json.loads(ma))
 
 
 def test_rgbd_orbit_metrics_reproduce_the_recording(tmp_path):
@@ -121,7 +141,7 @@ def test_cli_list_show_run(tmp_path, capsys):
 
 def test_pursuit_recording_reads_back(tmp_path):
     folder, outcome = run_scenario(resolve("pursuit-straight"), seed=1,
-                                   overrides=["duration_s=2.0"], out_dir=tmp_path / "p")
+                                   overrides=["flight.duration_s=2.0"], out_dir=tmp_path / "p")
     m = json.loads((folder / "metrics.json").read_text())
     rec = m["recording"]
     assert rec["consistent"] and rec["video_frames"] == m["frames"] == 40
@@ -130,7 +150,7 @@ def test_pursuit_recording_reads_back(tmp_path):
     for f in ("video.mp4", "navdata.csv", "flight.tlog", "truth.csv", "camera.txt"):
         assert (folder / "recording" / f).is_file()
     box_run, _ = run_scenario(resolve("pursuit-occlusion"), seed=1,
-                              overrides=["mode=box", "duration_s=20", "record=false"],
+                              overrides=["mode=box", "flight.duration_s=20", "record=false"],
                               out_dir=tmp_path / "b")
     mb = json.loads((box_run / "metrics.json").read_text())
     assert mb["target"]["occluded_fraction"] > 0.1 and 0 < mb["box_sensor"]["detections"]

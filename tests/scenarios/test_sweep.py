@@ -19,17 +19,20 @@ from scenarios.cli import main
 from scenarios.config import ConfigError
 from scenarios.registry import resolve
 from scenarios.runner import run_scenario
-from scenarios.sweep import PlotSpec, expand, load_sweep, run_sweep, sweep_library
-from scenarios.sweep_report import write_report
+from scenarios.sweeps import PlotSpec, expand, load_sweep, run_sweep, sweep_library
+from scenarios.sweeps.report import write_report
 
 #: a short flight keeps each run well under a second
 SHORT = {"plot": False, "flight.duration_s": 2.0}
+#: the swept keys: odometry noise (Experiment I's axis) and the box sensor's noise
+NOISE = "flight.world.navdata.odometry_noise_level"
+BOX = "flight.world.box.box_noise_lambda"
 
 
 def _sweep_file(tmp_path: Path, name: str = "small", **extra) -> Path:
     data = {"name": name, "scenarios": ["pursuit-localization"], "seeds": {"start": 1,
-            "count": 2}, "set": dict(SHORT), "grid": {"odometry_noise_level": [0.0, 0.5]},
-            "report": [{"x": "odometry_noise_level",
+            "count": 2}, "set": dict(SHORT), "grid": {NOISE: [0.0, 0.5]},
+            "report": [{"x": NOISE,
                         "metrics": ["rmse_m.joint", "rmse_m.no_filter"]}]}
     data.update(extra)
     p = tmp_path / f"{name}.yaml"
@@ -43,23 +46,23 @@ def _rows(folder: Path) -> list[dict[str, str]]:
 
 
 def test_expansion_order_overrides_and_folders(tmp_path):
-    sweep = load_sweep(_sweep_file(tmp_path, cases=[{"flight.scene": "park"},
-                                                    {"flight.scene": "room"}]))
+    sweep = load_sweep(_sweep_file(tmp_path, cases=[{"flight.world.scene": "park"},
+                                                    {"flight.world.scene": "room"}]))
     tasks = expand(sweep)
     assert len(tasks) == 2 * 2 * 2
     assert [t.index for t in tasks] == list(range(8))
     t = tasks[3]  # park, noise 0.5, seed 2
-    assert (t.seed, t.params) == (2, {"flight.scene": "park", "odometry_noise_level": 0.5})
-    assert t.overrides == ("plot=false", "flight.duration_s=2.0", 'flight.scene="park"',
-                           "odometry_noise_level=0.5")
-    assert t.folder == "runs/pursuit-localization/flight.scene=park,odometry_noise_level=0.5/seed-2"
+    assert (t.seed, t.params) == (2, {"flight.world.scene": "park", NOISE: 0.5})
+    assert t.overrides == ("plot=false", "flight.duration_s=2.0", 'flight.world.scene="park"',
+                           f"{NOISE}=0.5")
+    assert t.folder == f"runs/pursuit-localization/flight.world.scene=park,{NOISE}=0.5/seed-2"
     assert len({t.folder for t in tasks}) == 8
-    assert sweep.swept_keys() == ["flight.scene", "odometry_noise_level"]
+    assert sweep.swept_keys() == ["flight.world.scene", NOISE]
 
 
 def test_sweep_file_errors_name_the_key_before_anything_runs(tmp_path):
-    with pytest.raises(ConfigError, match=r"grid.odometry_noise_level: expected a non-empty"):
-        load_sweep(_sweep_file(tmp_path, grid={"odometry_noise_level": []}))
+    with pytest.raises(ConfigError, match=rf"grid.{NOISE}: expected a non-empty"):
+        load_sweep(_sweep_file(tmp_path, grid={NOISE: []}))
     with pytest.raises(ConfigError, match=r"bogus: unknown key"):
         load_sweep(_sweep_file(tmp_path, bogus=1))
     with pytest.raises(ConfigError, match=r"labels: expected 2 labels"):
@@ -67,15 +70,15 @@ def test_sweep_file_errors_name_the_key_before_anything_runs(tmp_path):
                                                    "labels": ["a"]}]))
     with pytest.raises(ConfigError, match="no such sweep file"):
         load_sweep(tmp_path / "missing.yaml")
-    bad = load_sweep(_sweep_file(tmp_path, grid={"flight.sceen": ["park"]}))
-    with pytest.raises(ConfigError, match=r"pursuit-localization.*flight.sceen: unknown key"):
+    bad = load_sweep(_sweep_file(tmp_path, grid={"flight.world.sceen": ["park"]}))
+    with pytest.raises(ConfigError, match=r"pursuit-localization.*flight.world.sceen: unknown key"):
         expand(bad)
     bad = load_sweep(_sweep_file(tmp_path, scenarios=["no-such-scenario"]))
     with pytest.raises(ConfigError, match="scenarios: no scenario named 'no-such-scenario'"):
         expand(bad)
     out = tmp_path / "never"
-    with pytest.raises(ConfigError, match="flight.sceen"):
-        run_sweep(load_sweep(_sweep_file(tmp_path, grid={"flight.sceen": ["x"]})), out)
+    with pytest.raises(ConfigError, match="flight.world.sceen"):
+        run_sweep(load_sweep(_sweep_file(tmp_path, grid={"flight.world.sceen": ["x"]})), out)
     assert not out.exists()
     with pytest.raises(ConfigError, match="--backend"):
         run_sweep(load_sweep(_sweep_file(tmp_path)), out, backend="slurm")
@@ -86,7 +89,7 @@ def test_shipped_sweeps_expand():
     exp1 = lib["experiment-1"]
     tasks = expand(exp1)
     assert len(tasks) == 12 * 10
-    assert {t.params["odometry_noise_level"] for t in tasks} == {round(0.1 * k, 1)
+    assert {t.params[NOISE] for t in tasks} == {round(0.1 * k, 1)
                                                                  for k in range(12)}
     assert exp1.report[0].metrics == ["rmse_m.joint", "rmse_m.sensor_correction",
                                       "rmse_m.no_filter"]
@@ -218,7 +221,7 @@ def test_killed_worker_is_retried_and_killed_sweep_resumes(tmp_path):
 
 def test_report_intervals_groups_and_cli(tmp_path, capsys):
     p = _sweep_file(tmp_path, seeds={"start": 1, "count": 3},
-                    cases=[{"flight.box_noise_lambda": 0.1}, {"flight.box_noise_lambda": 0.3}])
+                    cases=[{BOX: 0.1}, {BOX: 0.3}])
     out = tmp_path / "sweep"
     assert main(["sweep", str(p), "--out", str(out), "--workers", "2"]) == 0
     line = capsys.readouterr().out
@@ -227,18 +230,17 @@ def test_report_intervals_groups_and_cli(tmp_path, capsys):
     summary = list(csv.DictReader((out / "report" / "summary.csv").open()))
     assert len(summary) == 2 * 2 * 2  # groups x metrics x noise levels
     pick = [r for r in summary if r["metric"] == "rmse_m.joint" and r["x"] == "0.5"
-            and "flight.box_noise_lambda=0.3" in r["group"]][0]
+            and f"{BOX}=0.3" in r["group"]][0]
     vals = np.array([float(r["rmse_m.joint"]) for r in rows
-                     if r["odometry_noise_level"] == "0.5"
-                     and r["flight.box_noise_lambda"] == "0.3"])
+                     if r[NOISE] == "0.5" and r[BOX] == "0.3"])
     assert len(vals) == 3 and int(pick["n"]) == 3
     half = stats.t.ppf(0.975, 2) * vals.std(ddof=1) / math.sqrt(3)
     assert float(pick["mean"]) == pytest.approx(vals.mean(), rel=1e-12)
     assert float(pick["ci_high"]) - float(pick["mean"]) == pytest.approx(half, rel=1e-9)
-    assert (out / "report" / "plot-1-odometry_noise_level.png").stat().st_size > 1000
+    assert (out / "report" / f"plot-1-{NOISE.replace('.', '_')}.png").stat().st_size > 1000
     assert "95 % interval" in (out / "report" / "report.md").read_text()
     # an ad-hoc plot from the command line, and clear errors
-    assert main(["report", str(out), "--x", "flight.box_noise_lambda", "--metric",
+    assert main(["report", str(out), "--x", BOX, "--metric",
                  "rmse_m.sensor_correction"]) == 0
     assert "report:" in capsys.readouterr().out
     summary = list(csv.DictReader((out / "report" / "summary.csv").open()))
@@ -247,8 +249,8 @@ def test_report_intervals_groups_and_cli(tmp_path, capsys):
     assert "rmse_m.nope" in capsys.readouterr().err
     assert main(["report", str(tmp_path)]) == 2
     assert "not a sweep folder" in capsys.readouterr().err
-    with pytest.raises(ConfigError, match="x: 'flight.scene' is not a column"):
-        write_report(out, [PlotSpec(x="flight.scene", metrics=["rmse_m.joint"])])
+    with pytest.raises(ConfigError, match="x: 'flight.world.scene' is not a column"):
+        write_report(out, [PlotSpec(x="flight.world.scene", metrics=["rmse_m.joint"])])
 
 
 def _write_sweep_folder(folder: Path, runs: list[dict], **spec) -> None:
@@ -327,7 +329,7 @@ def test_experiment1_sweep_reproduces_the_experiment1_runner(tmp_path):
     """The sweep form of Experiment I gives the runner's per-level means and intervals."""
     levels, flight = [0.0, 0.6], {"flight.duration_s": 3.0}
     p = _sweep_file(tmp_path, set={"plot": False, **flight},
-                    grid={"odometry_noise_level": levels})
+                    grid={NOISE: levels})
     out = tmp_path / "sweep"
     assert run_sweep(load_sweep(p), out, workers=2).ok
     write_report(out, [load_sweep(sweep_library()["experiment-1"].source).report[0]])

@@ -18,9 +18,10 @@ from numpy.typing import NDArray
 
 from algorithms.types import Pose, RGBDFrame, Trajectory
 from recordings.tum import DEFAULT_DEPTH_SCALE, TumRgbdSequence, write_tum_rgbd
+from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
 
-__all__ = ["CONFIG", "CameraConfig", "OrbitConfig", "RgbdOrbitConfig", "run"]
+__all__ = ["CameraConfig", "OrbitConfig", "RgbdOrbitConfig", "run"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -73,12 +74,11 @@ class RgbdOrbitConfig:
 
     def __post_init__(self) -> None:
         if self.orbit.frames < 2:
-            raise ValueError("orbit.frames: expected at least 2")
+            raise ConfigError("orbit.frames: expected at least 2")
         if self.orbit.fps <= 0:
-            raise ValueError("orbit.fps: expected a positive rate")
+            raise ConfigError("orbit.fps: expected a positive rate")
 
 
-CONFIG = RgbdOrbitConfig
 
 
 def _rotation_angle_deg(a: Pose, b: Pose) -> float:

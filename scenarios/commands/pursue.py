@@ -17,21 +17,26 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
 
 from algorithms.errors import ValidationError
-from algorithms.tracking.camshift import CamshiftTracker, TrackerParams
+from algorithms.tracking.camshift import CamshiftParams, CamshiftTracker
 from algorithms.tracking.evaluation import otb_scores
 from algorithms.types import BoundingBox, CameraIntrinsics, ImageFrame
 from recordings.atomic import atomic_dir, write_text_atomic
 from recordings.errors import RecordingFormatError
+from scenarios.config import ConfigError
 
-__all__ = ["opencv_trackers", "parse_box", "pursue", "read_sequence"]
+__all__ = ["PursueConfig", "PursueResult", "opencv_trackers", "parse_box", "pursue",
+           "read_sequence"]
 
 _IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 
@@ -48,9 +53,12 @@ def parse_box(text: str) -> BoundingBox:
         raise ValidationError(f"box {text!r}: expected four numbers x,y,w,h") from None
 
 
-def read_sequence(source: str | Path, fps: float = 30.0
+def read_sequence(source: str | Path, fps: float
                   ) -> tuple[Iterator[ImageFrame], list[BoundingBox | None] | None, str]:
-    """Frames of a video or image folder, the OTB ground truth if any, and a kind label."""
+    """Frames of a video or image folder, the OTB ground truth if any, and a kind label.
+
+    ``fps`` times the frames of an image folder (a video has its own time stamps).
+    """
     src = Path(source)
     if src.is_dir():
         img_dir = src / "img" if (src / "img").is_dir() else src
@@ -109,16 +117,83 @@ def _camera_txt(source: Path) -> CameraIntrinsics | None:
                                    f"[k1 k2 p1 p2]' ({exc})") from None
 
 
-def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str | None = None,
+@dataclass(frozen=True, kw_only=True)
+class PursueConfig:
+    """Configuration of ``testbed pursue``.
+
+    Attributes
+    ----------
+    tracker : CamshiftParams
+        The chapter's tracker (3.2.2) with its defaults.
+    ekf_params : str
+        Parameter file of the joint EKF and the sensor-correction baseline; ``default`` is the
+        fitted ``scenarios/params/joint_ekf.yaml``.
+    compare_opencv : bool
+        Also run the OpenCV trackers (on sequences with ground truth).
+    folder_fps : float
+        Frame rate given to image folders (they carry no time stamps; OTB's sequences are
+        mostly 30 fps). Videos use their own time stamps.
+    navdata_offset_s : float
+        Seconds added to the navdata's time stamps, to put them on the video's clock.
+    """
+
+    tracker: CamshiftParams = field(default_factory=CamshiftParams)
+    ekf_params: str = "default"
+    compare_opencv: bool = True
+    folder_fps: float = 30.0
+    navdata_offset_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.folder_fps) and self.folder_fps > 0):
+            raise ConfigError(f"folder_fps: expected a positive frame rate, got "
+                              f"{self.folder_fps}")
+        if not math.isfinite(self.navdata_offset_s):
+            raise ConfigError(f"navdata_offset_s: expected a finite number of seconds, got "
+                              f"{self.navdata_offset_s}")
+
+
+@dataclass(frozen=True)
+class PursueResult:
+    """What ``testbed pursue`` measured (``metrics.json`` holds :attr:`metrics`).
+
+    Attributes
+    ----------
+    metrics : dict
+        ``source`` (path, kind, frames), ``tracker`` (tracked fraction), ``timing``, ``otb``
+        and ``opencv`` (with ground truth), ``localization`` (with odometry).
+    out_dir : Path
+    """
+
+    metrics: dict[str, Any]
+    out_dir: Path
+
+    @property
+    def frames(self) -> int:
+        """Frames read."""
+        return int(self.metrics["source"]["frames"])
+
+    @property
+    def tracked_fraction(self) -> float:
+        """Frames with a tracker box."""
+        return float(self.metrics["tracker"]["tracked_fraction"])
+
+    @property
+    def otb(self) -> dict[str, float] | None:
+        """Success AUC and precision at 20 px of the chapter's tracker, with ground truth."""
+        return self.metrics.get("otb")
+
+
+def pursue(source: str | Path, config: PursueConfig | None = None, *,
+           init: BoundingBox | None = None, navdata: str | None = None,
            mavlink: str | None = None, intrinsics: CameraIntrinsics | None = None,
-           out_dir: str | Path = "runs/pursue", fps: float = 30.0, navdata_offset_s: float = 0.0,
-           compare_opencv: bool = True, ekf_params: str = "default",
-           progress: object = None) -> dict:
-    """Run the tracker (and filters) on a recording; returns the metrics written."""
+           out_dir: str | Path = "runs/pursue",
+           progress: Callable[[int, int, str], None] | None = None) -> PursueResult:
+    """Run the tracker (and filters) on a recording; write and return its metrics."""
+    config = config or PursueConfig()
     src = Path(source)
     if not src.exists() and "://" not in str(source):
         raise RecordingFormatError(f"{source}: no such video file or image folder")
-    frames, gt, kind = read_sequence(src, fps)
+    frames, gt, kind = read_sequence(src, config.folder_fps)
     if init is None:
         if gt is None or gt[0] is None:
             raise ValidationError("no initial box: pass --init x,y,w,h (the sequence has no "
@@ -131,10 +206,10 @@ def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str 
 
         samples = (read_navdata_csv(navdata).samples if navdata else
                    read_mavlink_navdata(mavlink, t0_unix_s=DEFAULT_START_UNIX_S).samples)
-        if navdata_offset_s:
+        if config.navdata_offset_s:
             from algorithms.types import NavdataSample
 
-            samples = [NavdataSample(s.t_s + navdata_offset_s, *s.as_array()[1:])
+            samples = [NavdataSample(s.t_s + config.navdata_offset_s, *s.as_array()[1:])
                        for s in samples]
         intrinsics = intrinsics or _camera_txt(src)
         if intrinsics is None:
@@ -142,7 +217,7 @@ def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str 
                                   "fx,fy,cx,cy (or put camera.txt beside the video)")
     tracker: CamshiftTracker | None = None
     ctors = opencv_trackers()
-    others = {name: None for name in ctors} if compare_opencv and gt else {}
+    others = {name: None for name in ctors} if config.compare_opencv and gt else {}
     rows, boxes, stamps, phases, times = [], [], [], [], []
     other_boxes: dict[str, list] = {n: [] for n in others}
     other_ms: dict[str, list] = {n: [] for n in others}
@@ -150,7 +225,7 @@ def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str 
     with atomic_dir(out_dir) as tmp:
         for fr in frames:
             if tracker is None:
-                tracker = CamshiftTracker(fr.rgb, init, TrackerParams())
+                tracker = CamshiftTracker(fr.rgb, init, config.tracker)
                 box, phase, dist, thr, ms = init, "init", None, None, None
             else:
                 r = tracker.step(fr.rgb)
@@ -182,7 +257,7 @@ def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str 
                 sample_imgs.append((fr.rgb.copy(), box, None if gt is None or fr.index >= len(gt)
                                     else gt[fr.index], fr.index))
             if progress:
-                progress(fr.index + 1, 0, "tracking")  # type: ignore[operator]
+                progress(fr.index + 1, 0, "tracking")
         if tracker is None:
             raise RecordingFormatError(f"{source}: contains no frames")
         with (tmp / "track.csv").open("w", newline="", encoding="utf-8") as fh:
@@ -205,9 +280,9 @@ def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str 
                                         "ms_median": float(np.median(other_ms[name]))}
                                  for name in others}
         if samples is not None:
-            from scenarios.pursuit_eval import load_ekf_params, localization
+            from scenarios.evaluation.pursuit import load_ekf_params, localization
 
-            joint, sensor = load_ekf_params(ekf_params)
+            joint, sensor = load_ekf_params(config.ekf_params)
             run = localization(samples, stamps, boxes, intrinsics, joint, sensor)
             used = sum(1 for s in samples if s.t_s <= stamps[-1] + 1e-9)
             metrics["localization"] = {"navdata_samples": len(samples),
@@ -234,7 +309,7 @@ def pursue(source: str | Path, *, init: BoundingBox | None = None, navdata: str 
                              f"{v['precision_20px']:.3f} | {v['ms_median']:.2f} |")
         lines += ["", "Per-frame boxes and phases: `track.csv`. ![frames](frames.png)", ""]
         write_text_atomic(tmp / "report.md", "\n".join(lines))
-    return metrics
+    return PursueResult(metrics, Path(out_dir))
 
 
 def _draw_samples(path: Path, samples: list) -> None:

@@ -9,9 +9,9 @@ scenarios: [pursuit-localization]
 seeds: {start: 1, count: 10}
 set: {plot: false}
 grid:
-  odometry_noise_level: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]
+  flight.world.navdata.odometry_noise_level: [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1]
 report:
-  - x: odometry_noise_level
+  - x: flight.world.navdata.odometry_noise_level
     metrics: [rmse_m.joint, rmse_m.sensor_correction, rmse_m.no_filter]
     labels: [joint EKF, sensor correction, no filter]
     xlabel: odometry noise [fraction of the true speed]

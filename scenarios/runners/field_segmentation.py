@@ -20,21 +20,33 @@ report gives every N's test figures (and the cross-validated accuracies when sel
 
 from __future__ import annotations
 
+import enum
 import time
 from dataclasses import dataclass, field, replace
-from typing import Literal
 
 import numpy as np
 
 from algorithms.segmentation.baselines import ColorBackprojection, SparseKeypoints
 from algorithms.segmentation.dense import DenseSegmenter, SegmentationParams, image_features
 from algorithms.segmentation.metrics import SegmentationScores, score_frames
+from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
 from sim.field import FIELD_LABELS, FieldCameraParams, FieldParams
 
-__all__ = ["CONFIG", "FieldSegmentationConfig", "run"]
+__all__ = ["FieldSegmentationConfig", "run"]
 
-Target = Literal["plant", "fruit", "fruit+crown"]
+class Target(enum.StrEnum):
+    """What the segmenter is trained to find (its foreground labels)."""
+
+    PLANT = "plant"              # plants against the ground (4.3.1): leaves, crowns and fruit
+    FRUIT = "fruit"              # the fruit's skin alone (4.3.2, Table 4.1)
+    FRUIT_CROWN = "fruit+crown"  # the fruit with its crown
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The :data:`sim.field.FIELD_LABELS` that make up the foreground."""
+        return {Target.PLANT: ("plant", "crown", "fruit"), Target.FRUIT: ("fruit",),
+                Target.FRUIT_CROWN: ("fruit", "crown")}[self]
 
 #: Table 4.1, the proposed method (fractions)
 TABLE_4_1 = {"pixel_accuracy": 0.97657, "hit_rate": 0.9667, "false_alarm_rate": 0.00645}
@@ -87,7 +99,7 @@ class FieldSegmentationConfig:
     test_frames_per_row: int | None = None
     min_fruit_fraction: float = 0.0005
     stride: int = 12
-    targets: list[Target] = field(default_factory=lambda: ["fruit", "fruit+crown"])
+    targets: list[Target] = field(default_factory=lambda: [Target.FRUIT, Target.FRUIT_CROWN])
     neighbours: list[int] = field(default_factory=lambda: [0, 1, 2, 3])
     table_neighbours: int = 2
     select_neighbours: bool = False
@@ -98,26 +110,23 @@ class FieldSegmentationConfig:
 
     def __post_init__(self) -> None:
         if set(self.train_rows) & set(self.test_rows):
-            raise ValueError(f"train_rows and test_rows share rows "
-                             f"{sorted(set(self.train_rows) & set(self.test_rows))}")
+            raise ConfigError(f"train_rows and test_rows share rows "
+                              f"{sorted(set(self.train_rows) & set(self.test_rows))}")
         if not self.train_rows or not self.test_rows:
-            raise ValueError("train_rows and test_rows must not be empty")
+            raise ConfigError("train_rows and test_rows must not be empty")
         if self.select_neighbours and not 2 <= self.cv_folds <= len(self.train_rows):
-            raise ValueError(f"cv_folds: expected 2 to {len(self.train_rows)} (the training "
-                             f"rows), got {self.cv_folds}")
+            raise ConfigError(f"cv_folds: expected 2 to {len(self.train_rows)} (the training "
+                              f"rows), got {self.cv_folds}")
         if not self.select_neighbours and self.table_neighbours not in self.neighbours:
-            raise ValueError(f"table_neighbours {self.table_neighbours} must be one of "
-                             f"neighbours {self.neighbours}")
+            raise ConfigError(f"table_neighbours {self.table_neighbours} must be one of "
+                              f"neighbours {self.neighbours}")
 
 
-CONFIG = FieldSegmentationConfig
 
 
-def _foreground(labels: np.ndarray, target: str) -> np.ndarray:
+def _foreground(labels: np.ndarray, target: Target) -> np.ndarray:
     ids = {n: i for i, n in enumerate(FIELD_LABELS)}
-    names = {"plant": ("plant", "crown", "fruit"), "fruit": ("fruit",),
-             "fruit+crown": ("fruit", "crown")}[target]
-    return np.isin(labels, [ids[n] for n in names])
+    return np.isin(labels, [ids[n] for n in target.labels])
 
 
 def _frames(config: FieldSegmentationConfig, world: object, rows: list[int], ctx: RunContext,
@@ -174,7 +183,7 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
     for ti, target in enumerate(config.targets):
         ytr = [_foreground(f.labels, target) for f in train]
         yte = [_foreground(f.labels, target) for f in test]
-        inst = [f.plant_ids for f in test] if target != "plant" else None
+        inst = [f.plant_ids for f in test] if target is not Target.PLANT else None
         min_px = max(1, round(config.min_fruit_fraction * test[0].labels.size))
 
         def score(masks: list, yte: list = yte, inst: list | None = inst,
@@ -222,7 +231,7 @@ def run(config: FieldSegmentationConfig, ctx: RunContext) -> RunOutcome:
             table["colour"] = _scores(score(masks["colour"]))
         target_metrics = {"fig_4_6": fig46, "table_4_1": table, "table_neighbours": chosen,
                           "cv_pixel_accuracy": {str(n): v for n, v in cv.items()}}
-        if target in ("fruit", "fruit+crown") and config.baselines:
+        if target is not Target.PLANT and config.baselines:
             pr, sk_ = table["proposed"], table["sparse_keypoints"]
             bars = {"pixel_accuracy": pr["pixel_accuracy"] >= TABLE_4_1["pixel_accuracy"],
                     "hit_rate": pr["hit_rate"] >= TABLE_4_1["hit_rate"],
@@ -349,7 +358,7 @@ def _plot_overlays(ctx: RunContext, sets: list, count: int) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from scenarios.segment import overlay
+    from scenarios.commands.segment import overlay
 
     target, test, truth, masks = sets[0]
     idx = [i for i in range(len(test)) if truth[i].any()][:count] or list(range(min(count,

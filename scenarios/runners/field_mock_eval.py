@@ -1,7 +1,8 @@
 """Chapter 6's evaluation on the mock field's recording (part of the ``field_mock`` runner).
 
 :func:`evaluate_reconstruction` trains the fruit segmenter on a separate rows field (or uses the
-rendered labels), runs :func:`scenarios.reconstruct.reconstruct` on the recording with those
+rendered labels), runs :func:`scenarios.commands.reconstruct.reconstruct` on the recording with
+those
 masks, and compares the result with the truth: ATE/RPE of the trajectory, and Table 6.1 (each
 true fruit matched to the nearest reconstructed fruit; semi-axes sorted major, minor 1,
 minor 2; axis ratio = major / mean of the minors, as the chapter's table computes it; errors
@@ -54,39 +55,72 @@ def _ratio(axes: np.ndarray) -> float:
     return float(axes[0] / np.mean(axes[1:]))
 
 
+def _match(centres: np.ndarray, truth_rows: list[dict]) -> list[tuple[int | None, float]]:
+    """Each true fruit's reconstructed fruit: a one-to-one assignment by centre distance.
+
+    A truth is matched only when the fit's centre lies within the true fruit's extent (its
+    largest semi-axis); otherwise it has no fit, and the nearest distance is kept for the report.
+    Returns ``(index into centres or None, distance to the nearest centre)`` per truth.
+    """
+    from scipy.optimize import linear_sum_assignment
+
+    truth_c = np.array([t["centre_m"] for t in truth_rows], float).reshape(-1, 3)
+    if not len(centres):
+        return [(None, float("inf"))] * len(truth_rows)
+    d = np.linalg.norm(truth_c[:, None, :] - centres[None, :, :], axis=2)
+    extent = np.array([max(t["semi_axes_m"]) for t in truth_rows], float)[:, None]
+    inside = d <= extent
+    out: list[tuple[int | None, float]] = [(None, float(d[i].min())) for i in range(len(d))]
+    # pairs outside a fruit's extent cost more than any assignment of pairs inside
+    cost = np.where(inside, d, 1e6)
+    for i, j in zip(*linear_sum_assignment(cost)):
+        if inside[i, j]:
+            out[i] = (int(j), float(d[i, j]))
+    return out
+
+
 def table_6_1(fruit_result: dict, truth_rows: list[dict]) -> dict:
-    """Per true fruit (A, B, ...) and cloud kind and method: axes, volume, ratio and errors."""
+    """Per true fruit (A, B, ...) and cloud kind and method: axes, volume, ratio and errors.
+
+    True fruits are matched one to one to the reconstructed fruits (:func:`_match`); a truth
+    without a fit within its extent gets ``matched_fruit: null`` and failed entries naming the
+    nearest fit's distance, never another fruit's fit.
+    """
     found = [f for f in fruit_result.get("fruits", []) if "keyframes" in f]
+    centres = np.array([fruit_result["fruit_centres_m"][f["index"]] for f in found],
+                       float).reshape(-1, 3)
     table: dict = {}
-    for ti, t in enumerate(truth_rows):
+    for ti, (t, (j, dist)) in enumerate(zip(truth_rows, _match(centres, truth_rows))):
         name = chr(ord("A") + ti)
         axes_t = 100 * np.sort(np.asarray(t["semi_axes_m"]))[::-1]
         row: dict = {"truth": {"semi_axes_cm": axes_t.tolist(),
                                "volume_cm3": 1e6 * t["volume_m3"], "axis_ratio": _ratio(axes_t)}}
         if found:
-            centres = np.array([fruit_result["fruit_centres_m"][f["index"]] for f in found])
-            j = int(np.argmin(np.linalg.norm(centres - np.asarray(t["centre_m"]), axis=1)))
-            f = found[j]
-            row["matched_fruit"] = f["index"]
-            row["centre_distance_m"] = float(np.linalg.norm(centres[j] - t["centre_m"]))
-            for kind in CLOUDS:
-                for m in METHODS:
-                    fit = f.get(kind, {}).get(m)
-                    if not fit or not fit.get("ok"):
-                        row[f"{kind}.{m}"] = {"ok": False,
-                                              "reason": (fit or {}).get("reason", "not run")}
-                        continue
-                    ax = _axes_cm(fit)
-                    vol = 1e6 * fit["volume_m3"]
-                    row[f"{kind}.{m}"] = {
-                        "ok": True, "semi_axes_cm": ax.tolist(), "volume_cm3": vol,
-                        "axis_ratio": _ratio(ax),
-                        "axis_errors": ((ax - axes_t) / axes_t).tolist(),
-                        "volume_error": (vol - row["truth"]["volume_cm3"])
-                        / row["truth"]["volume_cm3"],
-                        "ratio_error": (_ratio(ax) - _ratio(axes_t)) / _ratio(axes_t),
-                        "centre_error_m": float(np.linalg.norm(np.asarray(fit["centre_m"])
-                                                               - t["centre_m"]))}
+            row["matched_fruit"] = None if j is None else found[j]["index"]
+            row["centre_distance_m"] = dist
+        for kind in CLOUDS:
+            for m in METHODS:
+                if j is None:
+                    why = (f"no fitted fruit within this fruit's extent (nearest {dist:.2f} m)"
+                           if found else "no fruit fitted")
+                    row[f"{kind}.{m}"] = {"ok": False, "reason": why}
+                    continue
+                fit = found[j].get(kind, {}).get(m)
+                if not fit or not fit.get("ok"):
+                    row[f"{kind}.{m}"] = {"ok": False,
+                                          "reason": (fit or {}).get("reason", "not run")}
+                    continue
+                ax = _axes_cm(fit)
+                vol = 1e6 * fit["volume_m3"]
+                row[f"{kind}.{m}"] = {
+                    "ok": True, "semi_axes_cm": ax.tolist(), "volume_cm3": vol,
+                    "axis_ratio": _ratio(ax),
+                    "axis_errors": ((ax - axes_t) / axes_t).tolist(),
+                    "volume_error": (vol - row["truth"]["volume_cm3"])
+                    / row["truth"]["volume_cm3"],
+                    "ratio_error": (_ratio(ax) - _ratio(axes_t)) / _ratio(axes_t),
+                    "centre_error_m": float(np.linalg.norm(np.asarray(fit["centre_m"])
+                                                           - t["centre_m"]))}
         table[name] = row
     return table
 
@@ -134,7 +168,7 @@ def evaluate_reconstruction(cfg, ctx: RunContext, folder: Path, frames: list,
                             truth_rows: list[dict]) -> tuple[dict, str, list[str], bool]:
     """Run and score the reconstruction (module docstring)."""
     from recordings.tum import TumRgbdSequence
-    from scenarios.reconstruct import reconstruct
+    from scenarios.commands.reconstruct import reconstruct
 
     fruit = FIELD_LABELS.index("fruit")
     t0 = time.perf_counter()

@@ -13,7 +13,9 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -28,30 +30,102 @@ from recordings.image_masks import (
     read_image_masks,
     write_mask_png,
 )
+from scenarios.config import ConfigError
 
-__all__ = ["overlay", "predict_files", "train_files"]
+__all__ = ["PredictResult", "SegmentTrainConfig", "TrainResult", "overlay", "predict_files",
+           "train_files"]
 
 Progress = Callable[[int, int, str], None]
 
 
-def train_files(images: str | Path, masks: str | Path, out: str | Path, *,
-                params: SegmentationParams | None = None, seed: int = 0,
-                max_side: int | None = None, progress: Progress | None = None) -> dict:
+@dataclass(frozen=True, kw_only=True)
+class SegmentTrainConfig:
+    """Configuration of ``testbed segment train``.
+
+    Attributes
+    ----------
+    segmentation : SegmentationParams
+        The method of 4.2 with its defaults (quick-shift, N = 2, CRF).
+    seed : int
+        Seed of the dictionary's k-means and the SVM's sampling.
+    max_side : int or None
+        Downscale images whose longer side exceeds this (and predict at the same size).
+    """
+
+    segmentation: SegmentationParams = field(default_factory=SegmentationParams)
+    seed: int = 0
+    max_side: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.max_side is not None and self.max_side < 16:
+            raise ConfigError(f"max_side: expected at least 16 pixels or null, got "
+                              f"{self.max_side}")
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """What ``testbed segment train`` fitted: the model file and its training summary."""
+
+    model: Path
+    images: int
+    train_s: float
+    training: dict[str, Any]
+
+    @property
+    def histograms(self) -> int:
+        """Training histograms (superpixel neighbourhoods) the SVM saw."""
+        return int(self.training["histograms"])
+
+
+@dataclass(frozen=True)
+class PredictResult:
+    """What ``testbed segment predict`` wrote (the content of ``summary.json``).
+
+    Attributes
+    ----------
+    model : str
+    images : list of dict
+        Per image: ``image``, ``fruit_fraction``, ``seconds``.
+    median_seconds_per_image : float
+    scores : dict or None
+        Pixel accuracy, hit, miss and false-alarm rates, IoU, fruits and frames, when truth
+        masks were given.
+    out_dir : Path
+    """
+
+    model: str
+    images: list[dict[str, Any]]
+    median_seconds_per_image: float
+    scores: dict[str, Any] | None
+    out_dir: Path
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` mapping."""
+        out: dict[str, Any] = {"model": self.model, "images": self.images,
+                               "median_seconds_per_image": self.median_seconds_per_image}
+        if self.scores is not None:
+            out["scores"] = self.scores
+        return out
+
+
+def train_files(images: str | Path, masks: str | Path, out: str | Path,
+                config: SegmentTrainConfig | None = None, *,
+                progress: Progress | None = None) -> TrainResult:
     """Train on an image + mask folder; write the model; return its training summary."""
+    config = config or SegmentTrainConfig()
     data = list(read_image_masks(images, masks))
     rgbs, ms = [], []
     for d in data:
-        rgb, m = _fit_size(d.rgb, max_side), d.mask
+        rgb, m = _fit_size(d.rgb, config.max_side), d.mask
         if rgb.shape[:2] != m.shape:
             m = cv2.resize(m.astype(np.uint8), (rgb.shape[1], rgb.shape[0]),
                            interpolation=cv2.INTER_NEAREST).astype(bool)
         rgbs.append(rgb)
         ms.append(m)
     t0 = time.perf_counter()
-    seg = DenseSegmenter(params).fit(rgbs, ms, seed=seed, progress=progress)
+    seg = DenseSegmenter(config.segmentation).fit(rgbs, ms, seed=config.seed, progress=progress)
     path = seg.save(out)
-    return {"model": str(path), "images": len(rgbs), "train_s": time.perf_counter() - t0,
-            **seg.training}
+    return TrainResult(Path(path), len(rgbs), time.perf_counter() - t0, dict(seg.training))
 
 
 def _fit_size(rgb: np.ndarray, max_side: int | None) -> np.ndarray:
@@ -78,7 +152,7 @@ def overlay(rgb: np.ndarray, mask: np.ndarray, truth: np.ndarray | None = None) 
 
 def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Path, *,
                   masks: str | Path | None = None, max_side: int | None = None,
-                  progress: Progress | None = None) -> dict:
+                  progress: Progress | None = None) -> PredictResult:
     """Segment image files (or folders of them) with a saved model."""
     seg = DenseSegmenter.load(model)
     files = image_files(images)
@@ -108,12 +182,12 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
                      "seconds": times[-1]})
         if progress:
             progress(i + 1, len(files), "images")
-    summary: dict = {"model": str(model), "images": rows,
-                     "median_seconds_per_image": float(np.median(times))}
+    scores = None
     if preds:
         s = score_frames(preds, gts)
-        summary["scores"] = {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
-                             "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
-                             "iou": s.iou, "fruits": s.fruits, "frames": s.frames}
-    write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    return summary
+        scores = {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
+                  "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
+                  "iou": s.iou, "fruits": s.fruits, "frames": s.frames}
+    result = PredictResult(str(model), rows, float(np.median(times)), scores, out)
+    write_text_atomic(out / "summary.json", json.dumps(result.summary(), indent=2) + "\n")
+    return result

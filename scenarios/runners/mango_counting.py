@@ -23,10 +23,11 @@ from algorithms.counting.method_a import MethodAParams
 from algorithms.counting.method_b import MethodBParams
 from algorithms.counting.method_c import MethodCParams
 from algorithms.segmentation.dense import SegmentationParams
+from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
 from sim.mango import MangoImagingParams
 
-__all__ = ["CONFIG", "MangoCountingConfig", "run"]
+__all__ = ["MangoCountingConfig", "run"]
 
 METHODS = ("A", "B", "C", "D")
 
@@ -105,15 +106,14 @@ class MangoCountingConfig:
     def __post_init__(self) -> None:
         bad = [m for m in self.methods if m not in METHODS]
         if bad or not self.methods:
-            raise ValueError(f"methods: expected some of {list(METHODS)}, got {self.methods}")
+            raise ConfigError(f"methods: expected some of {list(METHODS)}, got {self.methods}")
         if not self.count_bias_weight >= 0 or not self.count_tolerance >= 0:
-            raise ValueError(f"count_bias_weight, count_tolerance: expected >= 0, got "
-                             f"{self.count_bias_weight}, {self.count_tolerance}")
+            raise ConfigError(f"count_bias_weight, count_tolerance: expected >= 0, got "
+                              f"{self.count_bias_weight}, {self.count_tolerance}")
         if self.calibration_passes < 1:
-            raise ValueError(f"calibration_passes: expected >= 1, got {self.calibration_passes}")
+            raise ConfigError(f"calibration_passes: expected >= 1, got {self.calibration_passes}")
 
 
-CONFIG = MangoCountingConfig
 
 
 def train_models(calibration: list, config: MangoCountingConfig, seed: int,

@@ -19,10 +19,10 @@ import yaml
 
 from algorithms.fire.quickblaze import QuickBlaze, QuickBlazeParams
 from scenarios.config import to_dict
-from scenarios.fire_benchmark import generate_set, load_quickblaze_params, truth_summary
 from scenarios.runner import RunContext, RunOutcome
+from scenarios.runners.fire_benchmark import generate_set, load_quickblaze_params, truth_summary
 
-__all__ = ["CONFIG", "FireCalibrationConfig", "run"]
+__all__ = ["FireCalibrationConfig", "run"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -40,7 +40,6 @@ class FireCalibrationConfig:
     omega_threshold: list[float] = field(default_factory=lambda: [0.25, 0.5, 1.0, 2.0])
 
 
-CONFIG = FireCalibrationConfig
 
 
 def _score(params: QuickBlazeParams, streams: tuple[str, ...], videos: list) -> dict:

@@ -10,14 +10,15 @@ centre, semi-axes, rotation, volume) and per-frame label images (``labels/<index
 band, and how many frames see each fruit.
 
 With ``reconstruction.enabled`` (the default) the recording then goes through chapter 6's
-pipeline exactly as ``testbed reconstruct`` runs it (:func:`scenarios.reconstruct.reconstruct`):
+pipeline exactly as ``testbed reconstruct`` runs it
+(:func:`scenarios.commands.reconstruct.reconstruct`):
 odometry, fusion, model-based frames, fruit masks, the three ellipsoid fits on raw and model-based
 clouds. The fruit masks come from chapter 4's dense segmentation (``masks: segmentation``),
 trained on frames of a separate rows field (:class:`MockReconstruction`), as 6.2.3 reuses
 Qureshi et al.'s model; ``masks: truth`` uses the rendered labels instead, isolating the fits from
-segmentation errors. The report gives the trajectory's ATE and RPE against the truth (evo) and
-Table 6.1 for fruits A and B: truth against direct, MSAC and SIFT differences on model-based and
-raw clouds (semi-axes, volume, axis ratio and their errors).
+segmentation errors. The report gives the trajectory's ATE and RPE against the truth (as evo
+computes them) and Table 6.1 for fruits A and B: truth against direct, MSAC and SIFT differences
+on model-based and raw clouds (semi-axes, volume, axis ratio and their errors).
 """
 
 from __future__ import annotations
@@ -33,11 +34,12 @@ from algorithms.segmentation.dense import SegmentationParams
 from algorithms.types import Trajectory
 from recordings.atomic import write_text_atomic
 from recordings.tum import DEFAULT_DEPTH_SCALE, TumRgbdSequence, write_tum_rgbd
-from scenarios.reconstruct import ReconstructConfig
+from scenarios.commands.reconstruct import ReconstructConfig
+from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
 from sim.field import FIELD_LABELS, FieldCameraParams, FieldParams
 
-__all__ = ["CONFIG", "FieldMockConfig", "MockReconstruction", "run"]
+__all__ = ["FieldMockConfig", "MockReconstruction", "run"]
 
 #: Table 6.1 truth (semi-axes in cm: major, minor 1, minor 2) of the chapter's fruits A and B.
 TABLE_6_1_TRUTH_CM = {"A": (8.9, 5.1, 5.1), "B": (7.8, 5.2, 5.2)}
@@ -85,8 +87,8 @@ class MockReconstruction:
 
     def __post_init__(self) -> None:
         if self.masks not in ("segmentation", "truth"):
-            raise ValueError(f"reconstruction.masks: expected 'segmentation' or 'truth', got "
-                             f"{self.masks!r}")
+            raise ConfigError(f"reconstruction.masks: expected 'segmentation' or 'truth', got "
+                              f"{self.masks!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,15 +120,14 @@ class FieldMockConfig:
 
     def __post_init__(self) -> None:
         if self.world.layout != "mock":
-            raise ValueError("world.layout: expected 'mock' (the hand-held pass films the mock "
-                             "field)")
+            raise ConfigError("world.layout: expected 'mock' (the hand-held pass films the mock "
+                              "field)")
         if self.camera.depth_noise is None:
-            raise ValueError("camera.depth_noise: the mock sequence needs an RGB-D camera")
+            raise ConfigError("camera.depth_noise: the mock sequence needs an RGB-D camera")
         if self.frames < 2:
-            raise ValueError(f"frames: expected >= 2, got {self.frames}")
+            raise ConfigError(f"frames: expected >= 2, got {self.frames}")
 
 
-CONFIG = FieldMockConfig
 
 
 def run(config: FieldMockConfig, ctx: RunContext) -> RunOutcome:
@@ -207,7 +208,7 @@ def run(config: FieldMockConfig, ctx: RunContext) -> RunOutcome:
     passed = n_back == len(frames) and all(v > 0 for v in visible.values())
     plots = [plot]
     if config.reconstruction.enabled:
-        from scenarios.field_mock_eval import evaluate_reconstruction
+        from scenarios.runners.field_mock_eval import evaluate_reconstruction
 
         rec_metrics, rec_report, rec_plots, rec_passed = evaluate_reconstruction(
             config.reconstruction, ctx, folder, frames, fruit_rows)

@@ -6,7 +6,7 @@ description: >
   rendering-heavy sweep scales.
 scenarios: [pursuit-demo]
 seeds: {start: 1, count: 8}
-set: {duration_s: 6.0}
+set: {flight.duration_s: 6.0}
 report:
   - x: seed
     metrics: [tracker.otb.success_auc, tracker.experiment_iv.correct_fraction]

@@ -45,7 +45,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from algorithms.reconstruction.ellipsoid import EllipsoidFit, FitFailure, fit_direct, fit_msac
+from algorithms.reconstruction.ellipsoid import EllipsoidFit, fit_direct, fit_msac
+from algorithms.results import FitFailure
 from algorithms.types import Ellipsoid
 
 Method = Callable[[NDArray[np.float64], np.random.Generator], "EllipsoidFit | FitFailure"]
@@ -379,7 +380,6 @@ class EllipsoidRobustnessConfig:
     outlier_bar_fraction: float = 0.1
 
 
-CONFIG = EllipsoidRobustnessConfig
 
 
 def run(config: EllipsoidRobustnessConfig, ctx):  # noqa: ANN001, ANN201 - runner signature

@@ -5,7 +5,8 @@
   (L-BFGS-B on log-parameters, finite-difference gradients) of the mean RMSE over training
   flights whose seeds are disjoint from the evaluation seeds; writes ``joint_ekf.yaml``.
 - ``pursuit_localization``: one box-sensor flight at one odometry noise level and the three
-  methods' RMSE; the unit of ``testbed sweep`` studies (``scenarios/sweeps/experiment-1.yaml``
+  methods' RMSE; the unit of ``testbed sweep`` studies
+  (``scenarios/library/sweeps/experiment-1.yaml``
   is Experiment I as a sweep over noise levels x seeds).
 - ``pursuit_experiment1``: Experiment I (Fig. 3.7): odometry noise 0-110 % at fixed box noise,
   several seeds per level; RMSE of the target position in the robot frame for the three
@@ -18,57 +19,40 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Literal
 
 import numpy as np
 
 from algorithms.localization.joint_ekf import JointEkfParams
 from algorithms.localization.replay import METHODS, replay, rmse
 from scenarios.runner import RunContext, RunOutcome, save_figure
+from scenarios.runners.pursuit import FlightConfig, make_pursuer
+from sim.human import PathKind
+from sim.pursuers import FollowerParams
+from sim.pursuit_world import PathParams, PursuitWorldParams
 
-__all__ = ["Experiment1Config", "FitConfig", "LocalizationConfig", "simulate_box_flight"]
-
-
-@dataclass(frozen=True, kw_only=True)
-class FlightSpec:
-    """One box-sensor flight."""
-
-    scene: Literal["park", "room", "corridor"] = "park"
-    path_kind: Literal["straight", "zigzag", "random", "stop_and_go", "loop"] = "random"
-    path_length_m: float = 40.0
-    speed_mps: float = 1.2
-    area_half_size_m: float = 6.0
-    duration_s: float = 30.0
-    box_noise_lambda: float = 0.1
+__all__ = ["Experiment1Config", "FitConfig", "LocalizationConfig", "box_flight",
+           "simulate_box_flight"]
 
 
-def simulate_box_flight(spec: FlightSpec, seed: int, odometry_noise_level: float,
-                        sloppiness: float = 0.3) -> dict:
+def box_flight(**kwargs: object) -> FlightConfig:
+    """The experiments' flight: a random walk followed by a slightly sloppy operator.
+
+    Chapter 3's localization flights (3.3); ``kwargs`` replace :class:`FlightConfig` fields.
+    """
+    base = FlightConfig(world=PursuitWorldParams(path=PathParams(kind=PathKind.RANDOM)),
+                        follower=FollowerParams(sloppiness=0.3))
+    return replace(base, **kwargs)  # type: ignore[arg-type]
+
+
+def simulate_box_flight(flight: FlightConfig, seed: int) -> dict:
     """Fly once in box-sensor mode; navdata, boxes, truth and the camera of the flight."""
-    from scenarios.pursuit import (
-        FollowerConfig,
-        NavdataConfig,
-        PursuitConfig,
-        WorldConfig,
-        make_pursuer,
-        world_params,
-    )
     from sim.flight import fly
     from sim.pursuit_world import build_pursuit_world
 
-    cfg = PursuitConfig(mode="box", duration_s=spec.duration_s, record=False, evaluate=False,
-                        box_noise_lambda=spec.box_noise_lambda,
-                        world=WorldConfig(scene=spec.scene, path_kind=spec.path_kind,
-                                          path_length_m=spec.path_length_m,
-                                          speed_mps=spec.speed_mps,
-                                          area_half_size_m=spec.area_half_size_m),
-                        navdata=NavdataConfig(odometry_noise_level=odometry_noise_level),
-                        follower=FollowerConfig(sloppiness=sloppiness))
-    params = world_params(cfg)
+    params = flight.world
     world_ss, pursuer_ss = np.random.SeedSequence(seed).spawn(2)
     world = build_pursuit_world(params, world_ss, render=False)
-    log = fly(world, make_pursuer(cfg, params, np.random.default_rng(pursuer_ss)),
-              spec.duration_s)
+    log = fly(world, make_pursuer(flight, np.random.default_rng(pursuer_ss)), flight.duration_s)
     world.close()
     return {"navdata": log.navdata,
             "frames": [(f.t_s, f.sensor_box) for f in log.frames],
@@ -79,7 +63,7 @@ def simulate_box_flight(spec: FlightSpec, seed: int, odometry_noise_level: float
 
 def _score(flight: dict, joint: JointEkfParams, sensor: JointEkfParams,
            methods: tuple[str, ...] = METHODS) -> dict[str, float]:
-    from scenarios.pursuit_eval import mount_for
+    from scenarios.evaluation.pursuit import mount_for
 
     run = replay(flight["navdata"], flight["frames"],
                  mount_for(flight["intrinsics"], flight["camera_pos_m"]), joint, sensor, methods)
@@ -102,14 +86,16 @@ class FitConfig:
         from evaluation seeds, which are below 1000 in the shipped scenarios).
     noise_levels : list of float
         Odometry noise levels of the training flights (cycled over the seeds).
-    flight : FlightSpec
+    flight : FlightConfig
+        The training flights (:func:`box_flight`, 20 s); each flight's
+        ``world.navdata.odometry_noise_level`` is replaced by its noise level.
     max_iterations : int
         L-BFGS-B iterations per filter.
     """
 
     training_seeds: list[int] = field(default_factory=lambda: [1001, 1002, 1003, 1004])
     noise_levels: list[float] = field(default_factory=lambda: [0.1, 0.2])
-    flight: FlightSpec = field(default_factory=lambda: FlightSpec(duration_s=20.0))
+    flight: FlightConfig = field(default_factory=lambda: box_flight(duration_s=20.0))
     max_iterations: int = 15
 
 
@@ -124,13 +110,14 @@ def fit_run(config: FitConfig, ctx: RunContext) -> RunOutcome:
     """Simulate the training flights, fit both filters, write ``joint_ekf.yaml``."""
     from scipy.optimize import minimize
 
-    from scenarios.pursuit_eval import save_ekf_params
+    from scenarios.evaluation.pursuit import save_ekf_params
 
     t0 = time.perf_counter()
     flights = []
     for i, seed in enumerate(config.training_seeds):
         level = config.noise_levels[i % len(config.noise_levels)]
-        flights.append(simulate_box_flight(config.flight, seed + ctx.seed, level))
+        flights.append(simulate_box_flight(config.flight.with_odometry_noise(level),
+                                           seed + ctx.seed))
         ctx.progress(i + 1, len(config.training_seeds), "training flights")
     ctx.timings["simulate_s"] = time.perf_counter() - t0
     base = JointEkfParams()
@@ -200,35 +187,30 @@ class LocalizationConfig:
 
     Attributes
     ----------
-    odometry_noise_level : float
-        Odometry noise as a fraction of the true speed (Experiment I's x axis, 0-1.1).
-    flight : FlightSpec
-        The run's seed is the world seed, so seed ``s`` is the flight ``pursuit-experiment-1``
-        flies as its ``(s - seed)``-th flight per level.
+    flight : FlightConfig
+        :func:`box_flight` at 15 % odometry noise; ``world.navdata.odometry_noise_level`` (a
+        fraction of the true speed) is Experiment I's x axis, 0-1.1. The run's seed is the
+        world seed, so seed ``s`` is the flight ``pursuit-experiment-1`` flies as its
+        ``(s - seed)``-th flight per level.
     ekf_params : str
         Parameter file (``default``: the fitted one shipped with the testbed).
     plot : bool
         Draw the per-frame error of each method (off in large sweeps to save time).
     """
 
-    odometry_noise_level: float = 0.15
-    flight: FlightSpec = field(default_factory=FlightSpec)
+    flight: FlightConfig = field(default_factory=lambda: box_flight().with_odometry_noise(0.15))
     ekf_params: str = "default"
     plot: bool = True
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.odometry_noise_level) and self.odometry_noise_level >= 0):
-            raise ValueError(f"odometry_noise_level: expected a non-negative number, got "
-                             f"{self.odometry_noise_level}")
 
 
 def localization_run(config: LocalizationConfig, ctx: RunContext) -> RunOutcome:
     """Fly once, replay the three methods, report their RMSE (robot frame)."""
-    from scenarios.pursuit_eval import load_ekf_params, mount_for
+    from scenarios.evaluation.pursuit import load_ekf_params, mount_for
 
     joint, sensor = load_ekf_params(config.ekf_params)
     t0 = time.perf_counter()
-    flight = simulate_box_flight(config.flight, ctx.seed, config.odometry_noise_level)
+    level = config.flight.world.navdata.odometry_noise_level
+    flight = simulate_box_flight(config.flight, ctx.seed)
     ctx.timings["simulate_s"] = time.perf_counter() - t0
     ctx.progress(1, 2, "flight")
     run = replay(flight["navdata"], flight["frames"],
@@ -240,7 +222,7 @@ def localization_run(config: LocalizationConfig, ctx: RunContext) -> RunOutcome:
                    for b in ("no_filter", "sensor_correction")}
     metrics = {"rmse_m": scores, "joint_improvement_percent": improvement,
                "frames": int(len(flight["frames"])), "frames_with_box": int(run.measured.sum()),
-               "resets": dict(run.resets), "odometry_noise_level": config.odometry_noise_level}
+               "resets": dict(run.resets), "odometry_noise_level": level}
     plots = []
     if config.plot:
         import matplotlib
@@ -254,13 +236,13 @@ def localization_run(config: LocalizationConfig, ctx: RunContext) -> RunOutcome:
             ax.plot(run.t_s, err, color=c, lw=0.8, label=f"{m} (RMSE {scores[m]:.3f} m)")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("target position error [m]")
-        ax.set_title(f"odometry noise {100 * config.odometry_noise_level:.0f} %")
+        ax.set_title(f"odometry noise {100 * level:.0f} %")
         ax.legend(fontsize=8)
         fig.tight_layout()
         plots.append(save_figure(fig, ctx.out_dir / "error.png"))
     lines = ["| method | RMSE [m] |", "|---|---|"]
     lines += [f"| {m} | {scores[m]:.3f} |" for m in METHODS]
-    report = (f"## One flight at {100 * config.odometry_noise_level:.0f} % odometry noise\n\n"
+    report = (f"## One flight at {100 * level:.0f} % odometry noise\n\n"
               + "\n".join(lines) + "\n\nRMSE over frames with a box, target in the robot frame.")
     return RunOutcome(metrics, report, plots)
 
@@ -280,7 +262,8 @@ class Experiment1Config:
         Odometry noise levels (fractions of the true speed); 0.15 is added for the paired test.
     seeds : int
         Flights per level; world seeds ``seed, seed + 1, ...`` from the run's seed.
-    flight : FlightSpec
+    flight : FlightConfig
+        :func:`box_flight`; ``world.navdata.odometry_noise_level`` is replaced by each level.
     ekf_params : str
         Parameter file (``default``: the fitted one shipped with the testbed).
     """
@@ -288,7 +271,7 @@ class Experiment1Config:
     noise_levels: list[float] = field(default_factory=lambda: [
         round(0.1 * k, 2) for k in range(12)])
     seeds: int = 10
-    flight: FlightSpec = field(default_factory=FlightSpec)
+    flight: FlightConfig = field(default_factory=box_flight)
     ekf_params: str = "default"
 
 
@@ -296,7 +279,7 @@ def experiment1_run(config: Experiment1Config, ctx: RunContext) -> RunOutcome:
     """Simulate, filter and summarise Experiment I."""
     from scipy import stats
 
-    from scenarios.pursuit_eval import load_ekf_params
+    from scenarios.evaluation.pursuit import load_ekf_params
 
     joint, sensor = load_ekf_params(config.ekf_params)
     levels = sorted(set(config.noise_levels) | {0.15})
@@ -305,7 +288,7 @@ def experiment1_run(config: Experiment1Config, ctx: RunContext) -> RunOutcome:
     done = 0
     for lv in levels:
         for k in range(config.seeds):
-            flight = simulate_box_flight(config.flight, ctx.seed + k, lv)
+            flight = simulate_box_flight(config.flight.with_odometry_noise(lv), ctx.seed + k)
             for m, v in _score(flight, joint, sensor).items():
                 table[lv][m].append(v)
             done += 1

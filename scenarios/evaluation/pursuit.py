@@ -15,16 +15,17 @@ import yaml
 
 from algorithms.localization.joint_ekf import CameraMount, JointEkfParams, undistort_box
 from algorithms.localization.replay import METHODS, LocalizationRun, replay, rmse
-from algorithms.tracking.camshift import CamshiftTracker, TrackerParams, TrackResult
+from algorithms.tracking.camshift import CamshiftParams, CamshiftTracker, TrackResult
 from algorithms.tracking.evaluation import experiment_iv_rates, otb_scores
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
+from scenarios import PARAMS_DIR
 from scenarios.config import ConfigError, build
 
 __all__ = ["DEFAULT_EKF_PARAMS", "TrackedFlight", "load_ekf_params", "localization_metrics",
            "mount_for", "save_ekf_params", "tracker_metrics"]
 
 #: The fitted parameters shipped with the testbed (``testbed run pursuit-ekf-fit`` makes them).
-DEFAULT_EKF_PARAMS = Path(__file__).parent / "params" / "joint_ekf.yaml"
+DEFAULT_EKF_PARAMS = PARAMS_DIR / "joint_ekf.yaml"
 
 #: A target is "present" when at least this fraction of it is visible, "absent" below the other.
 PRESENT_VISIBLE_FRACTION = 0.5
@@ -73,7 +74,7 @@ def mount_for(intrinsics: CameraIntrinsics,
 class TrackedFlight:
     """Runs the tracker over frames as they come and keeps what the evaluation needs."""
 
-    params: TrackerParams = field(default_factory=TrackerParams)
+    params: CamshiftParams = field(default_factory=CamshiftParams)
     tracker: CamshiftTracker | None = None
     t_s: list[float] = field(default_factory=list)
     boxes: list[BoundingBox | None] = field(default_factory=list)

@@ -14,30 +14,33 @@ the image is taken to be a whole frame of that camera.
 from __future__ import annotations
 
 import csv
+import enum
 import io
 import json
+import math
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import cv2
-import numpy as np
 
-from recordings.atomic import write_text_atomic
+from recordings.atomic import atomic_dir, write_text_atomic
 from recordings.errors import RecordingFormatError
 from recordings.image_masks import image_files, read_image
+from scenarios.config import ConfigError
 
 if TYPE_CHECKING:
-    from scenarios.mango_counting import MangoCountingConfig
+    from scenarios.runners.mango_counting import MangoCountingConfig
 
-__all__ = ["count_files", "default_model_dir", "load_models", "models_config", "save_models"]
+__all__ = ["CountCommandConfig", "CountMethod", "CountResult", "count_files", "default_model_dir",
+           "load_models", "models_config", "save_models"]
 
 Progress = Callable[[int, int, str], None]
 MODEL_VERSION = 1
 #: Version of the recipe that builds the default models (training and calibration of
-#: :mod:`scenarios.mango_counting`); bumped when it changes, so a cache built by an older
+#: :mod:`scenarios.runners.mango_counting`); bumped when it changes, so a cache built by an older
 #: recipe is rebuilt instead of reused.
 DEFAULT_RECIPE = 3
 
@@ -49,24 +52,20 @@ def default_model_dir() -> Path:
 
 
 def save_models(models: dict, folder: str | Path) -> Path:
-    """Write method B's classifier, method C's segmenter and C's parameters to a folder."""
-    import tempfile
+    """Write method B's classifier, method C's segmenter and C's parameters to a folder.
 
+    The folder is assembled beside its target and renamed into place when complete
+    (:func:`recordings.atomic.atomic_dir`), so an error leaves no partial folder behind.
+    """
     folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    models["B"].save(tmp / "method_b.npz")
-    models["C"].save(tmp / "segmenter.npz")
-    meta = {"version": MODEL_VERSION, "method_c": asdict(models["method_c_params"])}
-    for k in ("method_a", "method_a_d"):
-        if models.get(k) is not None:
-            meta[k] = asdict(models[k])
-    (tmp / "method_c.json").write_text(json.dumps(meta, indent=2))
-    if folder.exists():
-        import shutil
-
-        shutil.rmtree(folder)
-    os.replace(tmp, folder)
+    with atomic_dir(folder) as tmp:
+        models["B"].save(tmp / "method_b.npz")
+        models["C"].save(tmp / "segmenter.npz")
+        meta = {"version": MODEL_VERSION, "method_c": asdict(models["method_c_params"])}
+        for k in ("method_a", "method_a_d"):
+            if models.get(k) is not None:
+                meta[k] = asdict(models[k])
+        (tmp / "method_c.json").write_text(json.dumps(meta, indent=2))
     return folder
 
 
@@ -104,7 +103,7 @@ def _default_models(progress: Progress | None) -> dict:
     folder = default_model_dir()
     if (folder / "method_c.json").is_file():
         return load_models(folder)
-    from scenarios.mango_counting import MangoCountingConfig, calibrate, train_models
+    from scenarios.runners.mango_counting import MangoCountingConfig, calibrate, train_models
     from sim.mango import image_set
 
     calibration = image_set("calibration", 1)
@@ -122,7 +121,7 @@ def _default_models(progress: Progress | None) -> dict:
 
 def models_config(models: dict) -> MangoCountingConfig:
     """The counting configuration with the parameters a model folder carries (C's, A's, D's)."""
-    from scenarios.mango_counting import MangoCountingConfig
+    from scenarios.runners.mango_counting import MangoCountingConfig
 
     config = MangoCountingConfig()
     if "method_c_params" in models:
@@ -133,17 +132,69 @@ def models_config(models: dict) -> MangoCountingConfig:
     return config
 
 
-def count_files(images: Sequence[str | Path], out: str | Path, *, method: str,
-                model: str | Path | None = None, scale: float | None = None,
-                progress: Progress | None = None) -> dict:
-    """Count fruit in image files (or folders of them) with one method (module docstring)."""
-    from scenarios.mango_counting import METHODS, count_image
+class CountMethod(enum.StrEnum):
+    """Chapter 5's counting methods (5.2)."""
 
-    if method not in METHODS:
-        raise RecordingFormatError(f"--method: expected one of {', '.join(METHODS)}, got "
-                                   f"{method!r}")
-    if scale is not None and not (np.isfinite(scale) and scale > 0):
-        raise RecordingFormatError(f"--scale: expected a positive number, got {scale}")
+    A = "A"  # Payne et al.'s filters and blobs
+    B = "B"  # Linker et al.'s KNN, blob extension and ellipse grouping
+    C = "C"  # chapter 4's segmenter with colour filters
+    D = "D"  # C's mask, then A
+
+
+@dataclass(frozen=True, kw_only=True)
+class CountCommandConfig:
+    """Configuration of ``testbed count``.
+
+    Attributes
+    ----------
+    method : CountMethod
+    scale : float or None
+        Image width over the native 4752-px width of the chapter's camera, which sizes every
+        pixel parameter; None takes each image as a whole frame of that camera (its width /
+        4752).
+    """
+
+    method: CountMethod
+    scale: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.scale is not None and not (math.isfinite(self.scale) and self.scale > 0):
+            raise ConfigError(f"scale: expected a positive number or null, got {self.scale}")
+
+
+@dataclass(frozen=True)
+class CountResult:
+    """What ``testbed count`` counted (the content of ``counts.json``).
+
+    Attributes
+    ----------
+    method : CountMethod
+    images : list of dict
+        Per image: ``image``, ``count`` and the detections' ``centres_xy``.
+    out_dir : Path
+    """
+
+    method: CountMethod
+    images: list[dict[str, Any]]
+    out_dir: Path
+
+    @property
+    def total(self) -> int:
+        """Fruit counted over all images."""
+        return int(sum(r["count"] for r in self.images))
+
+    def summary(self) -> dict[str, Any]:
+        """The ``counts.json`` mapping."""
+        return {"method": self.method.value, "images": self.images, "total": self.total}
+
+
+def count_files(images: Sequence[str | Path], out: str | Path, config: CountCommandConfig, *,
+                model: str | Path | None = None,
+                progress: Progress | None = None) -> CountResult:
+    """Count fruit in image files (or folders of them) with one method (module docstring)."""
+    from scenarios.runners.mango_counting import count_image
+
+    method = config.method
     files = image_files(images)
     if not files:
         raise RecordingFormatError("no images given")
@@ -152,7 +203,7 @@ def count_files(images: Sequence[str | Path], out: str | Path, *, method: str,
         models = load_models(model) if model is not None else _default_models(progress)
     if method in ("A", "D") and "method_a" not in models and model is None:
         models = _default_models(progress)  # A's thresholds are calibrated too
-    config = models_config(models)
+    counting = models_config(models)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
@@ -163,8 +214,8 @@ def count_files(images: Sequence[str | Path], out: str | Path, *, method: str,
 
     for i, f in enumerate(files):
         rgb = read_image(f)
-        s = scale if scale is not None else rgb.shape[1] / NATIVE_WIDTH_PX
-        res = count_image(method, rgb, s, models, config)
+        s = config.scale if config.scale is not None else rgb.shape[1] / NATIVE_WIDTH_PX
+        res = count_image(method.value, rgb, s, models, counting)
         w.writerow([f.name, res.count])
         rows.append({"image": str(f), "count": res.count,
                      "centres_xy": res.centres_xy().round(1).tolist()})
@@ -176,6 +227,6 @@ def count_files(images: Sequence[str | Path], out: str | Path, *, method: str,
         if progress:
             progress(i + 1, len(files), "images")
     write_text_atomic(out / "counts.csv", buf.getvalue())
-    summary = {"method": method, "images": rows, "total": int(sum(r["count"] for r in rows))}
-    write_text_atomic(out / "counts.json", json.dumps(summary, indent=2) + "\n")
-    return summary
+    result = CountResult(method, rows, out)
+    write_text_atomic(out / "counts.json", json.dumps(result.summary(), indent=2) + "\n")
+    return result

@@ -9,67 +9,77 @@ navdata's errors against truth and the drift of dead reckoning (Eq. 3.4).
 
 from __future__ import annotations
 
+import enum
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from algorithms.tracking.camshift import TrackerParams
+from algorithms.tracking.camshift import CamshiftParams
 from algorithms.types import navdata_array
 from recordings.mavlink import DEFAULT_START_UNIX_S, read_mavlink_navdata
 from recordings.navdata_csv import read_navdata_csv
 from recordings.pursuit_truth import read_pursuit_truth
 from recordings.video import VideoReader
+from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
+from sim.pursuers import FollowerParams, HoverOnly, ScriptedFollower
+from sim.pursuit_world import PursuitWorldParams
 
-__all__ = ["CONFIG", "PursuitConfig", "run"]
+__all__ = ["FlightConfig", "PursuerKind", "PursuitConfig", "PursuitMode", "dead_reckoning",
+           "make_pursuer", "run"]
 
 
-@dataclass(frozen=True, kw_only=True)
-class WorldConfig:
-    """Scene and target (see :class:`sim.pursuit_world.PursuitWorldParams`)."""
+class PursuitMode(enum.StrEnum):
+    """How the target is observed."""
 
-    scene: Literal["park", "room", "corridor"] = "park"
-    path_kind: Literal["straight", "zigzag", "random", "stop_and_go", "loop"] = "straight"
-    path_length_m: float = 40.0
-    speed_mps: float = 1.2
-    zigzag_amplitude_m: float = 2.0
-    area_half_size_m: float = 6.0
-    occluders: int = 0
-    occluder_offset_m: float = 1.6
-    occluder_spacing_m: float = 7.0
-    bystanders: int = 0
-    bystanders_similar: bool = True
-    start_distance_m: float = 4.0
-    shadows: bool = False
+    RENDERED = "rendered"  # rendered front camera, the CAMSHIFT tracker on its frames
+    BOX = "box"            # the box sensor without rendering (3.3)
+
+
+class PursuerKind(enum.StrEnum):
+    """Who flies the drone."""
+
+    SCRIPTED = "scripted"  # :class:`sim.pursuers.ScriptedFollower`, a human-like operator
+    HOVER = "hover"        # :class:`sim.pursuers.HoverOnly`
 
 
 @dataclass(frozen=True, kw_only=True)
-class NavdataConfig:
-    """Navdata noise (see :class:`sim.sensors.NavdataNoiseParams`)."""
+class FlightConfig:
+    """One simulated pursuit flight: the world, who flies the drone and for how long.
 
-    odometry_noise_level: float = 0.0
-    velocity_noise_correlation_s: float = 0.5
-    latency_s: float = 0.04
-    velocity_bias_walk_mps_per_sqrt_s: float = 0.005
-    yaw_drift_rad_per_sqrt_s: float = 0.002
+    The simulator's own parameter classes, so every default lives there.
 
+    Attributes
+    ----------
+    duration_s : float
+    world : sim.pursuit_world.PursuitWorldParams
+        Scene, the target's path (``world.path``), occluders, bystanders, the drone
+        (``world.drone``: a mapping of :class:`sim.ardrone.ArDroneParams`, or the SDK's
+        ``indoor`` / ``outdoor`` limits by name), the front camera (``world.camera``: ``sim``,
+        the dissertation's 640x480 f 550 20 fps camera, ``ardrone2``, the distorted 640x360
+        18.2 fps AR.Drone 2 camera, or a mapping), navdata noise (``world.navdata``) and the
+        box sensor (``world.box``, lambda of Eq. 3.20).
+    pursuer : PursuerKind
+    follower : sim.pursuers.FollowerParams
+        The scripted operator (used when ``pursuer`` is ``scripted``).
+    """
 
-@dataclass(frozen=True, kw_only=True)
-class FollowerConfig:
-    """The pursuer (see :class:`sim.pursuers.FollowerParams`)."""
+    duration_s: float = 30.0
+    world: PursuitWorldParams = field(default_factory=PursuitWorldParams)
+    pursuer: PursuerKind = PursuerKind.SCRIPTED
+    follower: FollowerParams = field(default_factory=FollowerParams)
 
-    kind: Literal["scripted", "hover"] = "scripted"
-    distance_m: float = 4.0
-    lateral_offset_m: float = 0.0
-    altitude_m: float = 1.3
-    reaction_delay_s: float = 0.2
-    sloppiness: float = 0.0
-    look_away_every_s: float = 0.0
-    look_away_s: float = 2.5
-    look_away_rad: float = 1.0
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ConfigError(f"duration_s: expected a positive number of seconds, got "
+                              f"{self.duration_s}")
+
+    def with_odometry_noise(self, level: float) -> FlightConfig:
+        """The same flight with ``world.navdata.odometry_noise_level = level``."""
+        navdata = replace(self.world.navdata, odometry_noise_level=level)
+        return replace(self, world=replace(self.world, navdata=navdata))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -78,91 +88,38 @@ class PursuitConfig:
 
     Attributes
     ----------
-    mode : {"rendered", "box"}
+    mode : PursuitMode
         Rendered front camera, or the box sensor without rendering (3.3).
-    camera : {"sim", "ardrone2"}
-        The dissertation's simulation camera (640x480, f 550, 20 fps) or the AR.Drone 2 front
-        camera (640x360, distorted, 18.2 fps).
-    vehicle : {"indoor", "outdoor"}
-        The SDK's indoor or outdoor limits.
-    duration_s : float
+    flight : FlightConfig
     record : bool
         Write the flight as a recording and read it back.
-    box_noise_lambda : float
-        Box-sensor noise, the lambda of Eq. 3.20.
     sample_frames : int
         Frames drawn with their truth box in ``frames.png``.
     evaluate : bool
         Run the algorithms: the CAMSHIFT tracker on the rendered frames (initialised from the
         truth box of the first frame where the target is fully visible, as a user would draw
         it), and the joint EKF and both baselines on its boxes (box mode: on the sensor's).
-    tracker : TrackerParams
+    tracker : CamshiftParams
     ekf_params : str
         Parameter file of the filters; ``default`` is the fitted file shipped in
         ``scenarios/params/joint_ekf.yaml``.
     """
 
-    mode: Literal["rendered", "box"] = "rendered"
-    camera: Literal["sim", "ardrone2"] = "sim"
-    vehicle: Literal["indoor", "outdoor"] = "indoor"
-    duration_s: float = 30.0
-    world: WorldConfig = field(default_factory=WorldConfig)
-    navdata: NavdataConfig = field(default_factory=NavdataConfig)
-    follower: FollowerConfig = field(default_factory=FollowerConfig)
+    mode: PursuitMode = PursuitMode.RENDERED
+    flight: FlightConfig = field(default_factory=FlightConfig)
     record: bool = True
-    box_noise_lambda: float = 0.1
     sample_frames: int = 4
     evaluate: bool = True
-    tracker: TrackerParams = field(default_factory=TrackerParams)
+    tracker: CamshiftParams = field(default_factory=CamshiftParams)
     ekf_params: str = "default"
 
-    def __post_init__(self) -> None:
-        if not self.duration_s > 0:
-            raise ValueError("duration_s: expected a positive duration")
 
-
-CONFIG = PursuitConfig
-
-
-def world_params(config: PursuitConfig) -> object:
-    """The :class:`sim.pursuit_world.PursuitWorldParams` of a configuration."""
-    from sim.ardrone import ArDroneParams
-    from sim.pursuit_world import PathParams, PursuitWorldParams
-    from sim.sensors import ARDRONE2_CAMERA, SIM_CAMERA, BoxNoiseParams, NavdataNoiseParams
-
-    w = config.world
-    drone = ArDroneParams() if config.vehicle == "indoor" else ArDroneParams.outdoor()
-    return PursuitWorldParams(
-        scene=w.scene,
-        path=PathParams(kind=w.path_kind, length_m=w.path_length_m, speed_mps=w.speed_mps,
-                        zigzag_amplitude_m=w.zigzag_amplitude_m,
-                        area_half_size_m=w.area_half_size_m),
-        start_distance_m=w.start_distance_m, start_altitude_m=config.follower.altitude_m,
-        occluders=w.occluders, occluder_offset_m=w.occluder_offset_m,
-        occluder_spacing_m=w.occluder_spacing_m, bystanders=w.bystanders,
-        bystanders_similar=w.bystanders_similar, drone=drone,
-        camera=SIM_CAMERA if config.camera == "sim" else ARDRONE2_CAMERA,
-        navdata=NavdataNoiseParams(
-            odometry_noise_level=config.navdata.odometry_noise_level,
-            velocity_noise_correlation_s=config.navdata.velocity_noise_correlation_s,
-            latency_s=config.navdata.latency_s,
-            velocity_bias_walk_mps_per_sqrt_s=config.navdata.velocity_bias_walk_mps_per_sqrt_s,
-            yaw_drift_rad_per_sqrt_s=config.navdata.yaw_drift_rad_per_sqrt_s),
-        box=BoxNoiseParams(box_noise_lambda=config.box_noise_lambda), shadows=w.shadows)
-
-
-def make_pursuer(config: PursuitConfig, params: object, rng: np.random.Generator) -> object:
-    """The configured pursuer."""
-    from sim.pursuers import FollowerParams, HoverOnly, ScriptedFollower
-
-    f = config.follower
-    if f.kind == "hover":
+def make_pursuer(flight: FlightConfig, rng: np.random.Generator) -> ScriptedFollower | HoverOnly:
+    """The flight's pursuer."""
+    if flight.pursuer is PursuerKind.HOVER:
         return HoverOnly()
-    fp = FollowerParams(distance_m=f.distance_m, lateral_offset_m=f.lateral_offset_m,
-                        altitude_m=f.altitude_m, reaction_delay_s=f.reaction_delay_s,
-                        sloppiness=f.sloppiness, look_away_every_s=f.look_away_every_s,
-                        look_away_s=f.look_away_s, look_away_rad=f.look_away_rad)
-    return ScriptedFollower(fp, params.drone, rng, params.drone.control_hz)  # type: ignore
+    drone = flight.world.drone
+    return ScriptedFollower(flight.follower, drone, rng, drone.control_hz)
 
 
 def dead_reckoning(samples: list) -> np.ndarray:
@@ -181,20 +138,21 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     from sim.flight_recording import FlightRecorder
     from sim.pursuit_world import build_pursuit_world
 
-    params = world_params(config)
+    flight = config.flight
+    params = flight.world
     world_ss, pursuer_ss = ctx.seeds.spawn(2)
     t0 = time.perf_counter()
-    world = build_pursuit_world(params, world_ss, render=config.mode == "rendered")
-    pursuer = make_pursuer(config, params, np.random.default_rng(pursuer_ss))
+    world = build_pursuit_world(params, world_ss, render=config.mode is PursuitMode.RENDERED)
+    pursuer = make_pursuer(flight, np.random.default_rng(pursuer_ss))
     recorder = FlightRecorder(ctx.out_dir / "recording", params.camera) if config.record \
         else None
-    n_frames = round(config.duration_s * params.camera.fps)
+    n_frames = round(flight.duration_s * params.camera.fps)
     picks = set(np.linspace(0, n_frames - 1, max(1, config.sample_frames)).astype(int).tolist())
     samples: list = []
-    from scenarios.pursuit_eval import TrackedFlight
+    from scenarios.evaluation.pursuit import TrackedFlight
 
     tracked = TrackedFlight(config.tracker)
-    do_track = config.evaluate and config.mode == "rendered"
+    do_track = config.evaluate and config.mode is PursuitMode.RENDERED
 
     def on_frame(fr: object) -> None:
         if recorder:
@@ -210,11 +168,11 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
 
     chase = None
     try:
-        log = fly(world, pursuer, config.duration_s,
+        log = fly(world, pursuer, flight.duration_s,
                   on_navdata=recorder.add_navdata if recorder else None, on_frame=on_frame,
                   progress=ctx.progress)
         ctx.timings["flight_s"] = time.perf_counter() - t0
-        if config.mode == "rendered":
+        if config.mode is PursuitMode.RENDERED:
             chase = world.chase_view()
     finally:
         world.close()
@@ -237,9 +195,9 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     hidden = metrics["target"]
     report = "\n".join([
         "## Flight", "",
-        f"- {config.world.scene}, path `{config.world.path_kind}` at "
-        f"{config.world.speed_mps} m/s, {config.duration_s:g} s, {config.mode} mode, camera "
-        f"`{config.camera}`, follower `{config.follower.kind}`.",
+        f"- {params.scene}, path `{params.path.kind}` at {params.path.speed_mps} m/s, "
+        f"{flight.duration_s:g} s, {config.mode} mode, camera `{params.camera.name}`, "
+        f"pursuer `{flight.pursuer}`.",
         f"- Target in view {100 * hidden['in_view_fraction']:.1f} % of frames, hidden behind "
         f"something {100 * hidden['occluded_fraction']:.1f} %, longest gap without a visible "
         f"target {hidden['longest_gap_s']:.2f} s.",
@@ -263,10 +221,10 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     return RunOutcome(metrics, report, plots, passed)
 
 
-def _evaluate(config: PursuitConfig, params: object, log: object, tracked: object,
+def _evaluate(config: PursuitConfig, params: PursuitWorldParams, log: object, tracked: object,
               metrics: dict, ctx: RunContext) -> object:
     """Tracker scores (rendered mode) and localization RMSE; writes ``track.csv``."""
-    from scenarios.pursuit_eval import (
+    from scenarios.evaluation.pursuit import (
         load_ekf_params,
         localization,
         localization_metrics,
@@ -289,8 +247,8 @@ def _evaluate(config: PursuitConfig, params: object, log: object, tracked: objec
         boxes = [f.sensor_box for f in frames]
     joint, sensor = load_ekf_params(config.ekf_params)
     run = localization(log.navdata, [f.t_s for f in frames], boxes,  # type: ignore[attr-defined]
-                       params.camera.intrinsics, joint, sensor,  # type: ignore[attr-defined]
-                       params.drone.camera_pos_m)  # type: ignore[attr-defined]
+                       params.camera.intrinsics, joint, sensor,
+                       params.drone.camera_pos_m)
     truth = np.array([f.truth.target_drone_m for f in frames]) if frames else np.zeros((0, 3))
     metrics["localization"] = localization_metrics(run, truth)
     return run
@@ -343,7 +301,8 @@ def _plot_robot_frame(ctx: RunContext, log: object, run: object) -> str:
     return save_figure(fig, ctx.out_dir / "robot_frame.png")
 
 
-def _world_metrics(config: PursuitConfig, params: object, world: object, log: object) -> dict:
+def _world_metrics(config: PursuitConfig, params: PursuitWorldParams, world: object,
+                   log: object) -> dict:
     frames = log.frames  # type: ignore[attr-defined]
     tr = [f.truth for f in frames]
     n = len(tr)
@@ -354,7 +313,7 @@ def _world_metrics(config: PursuitConfig, params: object, world: object, log: ob
     for s in seen:
         gap = 0 if s else gap + 1
         longest = max(longest, gap)
-    dt = 1.0 / params.camera.fps  # type: ignore[attr-defined]
+    dt = 1.0 / params.camera.fps
     rel = np.array([t.target_drone_m for t in tr]) if n else np.zeros((0, 3))
     dist = np.linalg.norm(rel[:, :2], axis=1) if n else np.zeros(0)
     bearing = np.degrees(np.arctan2(rel[:, 1], rel[:, 0])) if n else np.zeros(0)
@@ -393,7 +352,7 @@ def _world_metrics(config: PursuitConfig, params: object, world: object, log: ob
             out["navdata"]["path_length_m"] = float(np.sum(np.linalg.norm(
                 np.diff(np.array([t.world_from_drone.translation[:2] for t in tr]), axis=0),
                 axis=1)))
-    if config.mode == "box":
+    if config.mode is PursuitMode.BOX:
         boxes = [f.sensor_box for f in frames]
         out["box_sensor"] = {"detections": int(sum(b is not None for b in boxes)),
                              "detection_fraction": float(np.mean([b is not None for b in boxes]))
@@ -420,7 +379,7 @@ def _read_back(folder: object, log: object, config: PursuitConfig) -> dict:
     out["truth_max_position_error_m"] = float(max(
         (np.max(np.abs(r.target_drone_m - f.truth.target_drone_m)) for r, f in
          zip(truth, frames)), default=0.0))
-    if config.mode == "rendered":
+    if config.mode is PursuitMode.RENDERED:
         video = VideoReader(folder / "video.mp4")  # type: ignore[operator]
         stamps = [f.t_s for f in video]
         out["video_frames"] = len(stamps)
@@ -430,7 +389,7 @@ def _read_back(folder: object, log: object, config: PursuitConfig) -> dict:
         out["navdata_csv_max_error"] < 1e-5 and out["mavlink_max_error"] < 1e-4
         and len(mav.samples) == len(nav) and len(truth) == len(frames)
         and out["truth_max_position_error_m"] < 1e-5
-        and (config.mode != "rendered" or (out["video_frames"] == len(frames)
+        and (config.mode is not PursuitMode.RENDERED or (out["video_frames"] == len(frames)
                                            and out["video_timestamp_max_error_s"] < 1e-5)))
     return out
 

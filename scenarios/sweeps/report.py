@@ -26,7 +26,8 @@ import yaml
 from recordings.atomic import write_text_atomic
 from scenarios.config import ConfigError, build
 from scenarios.runner import save_figure
-from scenarios.sweep import FIXED_COLUMNS, PlotSpec, SweepSpec, TotalSpec
+from scenarios.sweeps.run import FIXED_COLUMNS
+from scenarios.sweeps.spec import PlotSpec, SweepSpec, TotalSpec
 
 __all__ = ["PooledRatio", "SeriesPoint", "plot_from_args", "pool", "read_results", "summarise",
            "totals_from_args", "write_report"]

@@ -20,35 +20,53 @@ Steps (dissertation 6.2 and 6.3.1), each from :mod:`algorithms.reconstruction`:
    differences (initialised by the direct fit). ``fits.json``.
 
 ``metrics.json`` holds timings, frame counts, ATE/RPE when the folder has ground truth
-(:func:`scenarios.trajectory_eval.trajectory_errors`) and the fits.
+(:func:`scenarios.evaluation.trajectory.trajectory_errors`) and the fits.
 """
 
 from __future__ import annotations
 
+import enum
 import json
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import coerce_enum
 from algorithms.errors import EstimationFailure, ValidationError
 from algorithms.reconstruction.cleanup import choose_k_bic, kmeans_cleanup
-from algorithms.reconstruction.ellipsoid import DirectFitParams, MsacParams, fit_direct, fit_msac
+from algorithms.reconstruction.ellipsoid import (
+    DirectFitParams,
+    FitMethod,
+    MsacParams,
+    fit_direct,
+    fit_msac,
+)
 from algorithms.reconstruction.fruit_cloud import choose_keyframes, masked_points, mean_depth_m
 from algorithms.reconstruction.fusion import FusionParams, MeshRenderer, TsdfVolume
-from algorithms.reconstruction.odometry import TrackerParams, track_sequence
+from algorithms.reconstruction.odometry import CameraTrackingParams, track_sequence
 from algorithms.reconstruction.sift_fit import SiftFitParams, fit_sift_differences
 from algorithms.types import Ellipsoid, Pose, RGBDFrame, Trajectory
 from recordings.atomic import write_text_atomic
 from recordings.tum import TumRgbdSequence, write_tum_rgbd, write_tum_trajectory
 
-__all__ = ["ReconstructConfig", "reconstruct", "reconstruct_folder"]
+__all__ = ["FruitCleanup", "ReconstructConfig", "ReconstructResult", "reconstruct",
+           "reconstruct_folder"]
 
 Progress = Callable[[int, int, str], None]
+
+
+class FruitCleanup(enum.StrEnum):
+    """k-means cleanup of each fruit's cloud before the fits (6.2.4)."""
+
+    #: k chosen by BIC; the smallest cluster dropped only when it is small (default)
+    BIC = "bic"
+    #: the chapter's rule: k = 2 (the fruit plus one), the smallest cluster dropped
+    FRUITS_PLUS_1 = "fruits+1"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,10 +75,9 @@ class ReconstructConfig:
 
     Attributes
     ----------
-    engine : {"dvo", "open3d"}
-        Odometry: the DVO-style estimator (6.2.1) or Open3D's RGB-D odometry (baseline).
-    tracking : TrackerParams
-        DVO parameters, keyframe rule and pose graph (``engine`` above overrides its engine).
+    tracking : CameraTrackingParams
+        Odometry (``tracking.engine``: the DVO-style estimator of 6.2.1, or Open3D's RGB-D
+        odometry as the baseline), keyframe rule and pose graph.
     fusion : FusionParams
     fusion_stride : int
         Fuse every n-th frame (1: all, as FastFusion).
@@ -77,14 +94,14 @@ class ReconstructConfig:
         Least camera travel between a fruit's two keyframes.
     min_mask_px : int
         A fruit must cover at least this many mask pixels with depth in a keyframe.
-    cleanup : {"bic", "fruits+1"}
+    cleanup : FruitCleanup
         k-means cleanup of each fruit's cloud before the fits (6.2.4). ``"fruits+1"`` is the
         chapter's rule: k = 2 (the fruit plus one) and the smallest cluster is dropped, which
         cuts a cloud without a separate false region in two (on a clean simulated fruit cloud it
         dropped 43 % of the points, a half fruit); ``"bic"`` (default) chooses k by BIC, the
         chapter's proposed automation, and drops the smallest cluster only when it is small
         (:func:`~algorithms.reconstruction.cleanup.kmeans_cleanup`).
-    sift_init : {"msac", "direct"}
+    sift_init : FitMethod
         Initial ellipsoid of the SIFT-differences fit. 6.2.4 names the direct fit, but Table
         6.1's SIFT-differences results follow its MSAC results to within 2 mm on every axis
         (and fruit B's direct fit, 30.7 cm long, could not have led to a 7.9 cm SIFT fit), so the
@@ -92,8 +109,7 @@ class ReconstructConfig:
     direct, msac, sift : fit parameters
     """
 
-    engine: Literal["dvo", "open3d"] = "dvo"
-    tracking: TrackerParams = field(default_factory=TrackerParams)
+    tracking: CameraTrackingParams = field(default_factory=CameraTrackingParams)
     fusion: FusionParams = field(default_factory=FusionParams)
     fusion_stride: int = 1
     model_frame_stride: int = 4
@@ -102,24 +118,19 @@ class ReconstructConfig:
     cluster_points: int = 20000
     keyframe_min_baseline_m: float = 0.05
     min_mask_px: int = 200
-    cleanup: Literal["bic", "fruits+1"] = "bic"
-    sift_init: Literal["msac", "direct"] = "msac"
+    cleanup: FruitCleanup = FruitCleanup.BIC
+    sift_init: FitMethod = FitMethod.MSAC
     direct: DirectFitParams = field(default_factory=DirectFitParams)
     msac: MsacParams = field(default_factory=MsacParams)
     sift: SiftFitParams = field(default_factory=SiftFitParams)
 
     def __post_init__(self) -> None:
-        if self.engine not in ("dvo", "open3d"):
-            raise ValidationError(f"engine: expected 'dvo' or 'open3d', got {self.engine!r}")
         for name in ("fusion_stride", "model_frame_stride", "max_fruits", "cluster_points",
                      "min_mask_px"):
             if getattr(self, name) < 1:
                 raise ValidationError(f"{name}: expected >= 1, got {getattr(self, name)}")
-        if self.cleanup not in ("bic", "fruits+1"):
-            raise ValidationError(f"cleanup: expected 'bic' or 'fruits+1', got {self.cleanup!r}")
-        if self.sift_init not in ("msac", "direct"):
-            raise ValidationError(f"sift_init: expected 'msac' or 'direct', got "
-                                  f"{self.sift_init!r}")
+        object.__setattr__(self, "cleanup", coerce_enum("cleanup", self.cleanup, FruitCleanup))
+        object.__setattr__(self, "sift_init", coerce_enum("sift_init", self.sift_init, FitMethod))
         if self.fruits is not None and not 1 <= self.fruits <= self.max_fruits:
             raise ValidationError(f"fruits: expected None or 1..max_fruits ({self.max_fruits}), "
                                   f"got {self.fruits}")
@@ -165,7 +176,8 @@ def reconstruct(seq: TumRgbdSequence, out_dir: str | Path, config: ReconstructCo
         raise ValidationError(f"{seq.folder}: {n} associated frame(s); odometry needs >= 2")
     k = seq.intrinsics
     timings: dict[str, float] = {}
-    metrics: dict = {"frames": n, "folder": str(seq.folder), "engine": config.engine}
+    metrics: dict = {"frames": n, "folder": str(seq.folder),
+                     "engine": config.tracking.engine.value}
 
     # 1. camera motion ------------------------------------------------------------------
     t0 = time.perf_counter()
@@ -178,15 +190,14 @@ def reconstruct(seq: TumRgbdSequence, out_dir: str | Path, config: ReconstructCo
             progress(i + 1, n, "odometry")
             yield seq.frame(i)
 
-    tracked = track_sequence(frames(), k, config.tracking, engine=config.engine,
-                             world_from_camera0=start.matrix)
+    tracked = track_sequence(frames(), k, config.tracking, world_from_camera0=start.matrix)
     trajectory: Trajectory = tracked.trajectory
     timings["odometry_s"] = time.perf_counter() - t0
     timings["odometry_pairs_per_s"] = (n - 1) / timings["odometry_s"]
     write_tum_trajectory(out / "trajectory.txt", trajectory)
     metrics["keyframes"] = len(tracked.keyframes)
     if seq.groundtruth is not None:
-        from scenarios.trajectory_eval import trajectory_errors
+        from scenarios.evaluation.trajectory import trajectory_errors
 
         metrics["trajectory"] = trajectory_errors(trajectory, seq.groundtruth)
     poses = [trajectory.pose(i).matrix for i in range(n)]
@@ -237,11 +248,53 @@ def reconstruct(seq: TumRgbdSequence, out_dir: str | Path, config: ReconstructCo
     return metrics
 
 
-def reconstruct_folder(folder: str | Path, out_dir: str | Path, *,
-                       intrinsics: str | None = None, depth_scale: float = 5000.0,
+@dataclass(frozen=True)
+class ReconstructResult:
+    """What ``testbed reconstruct`` made (``metrics.json`` holds :attr:`metrics`).
+
+    Attributes
+    ----------
+    metrics : dict
+        Frame and keyframe counts, the mesh's size, ATE/RPE (``trajectory``) when the folder
+        has ground truth, the fits (``fruit``) when masks were given, and timings.
+    out_dir : Path
+    """
+
+    metrics: dict[str, Any]
+    out_dir: Path
+
+    @property
+    def frames(self) -> int:
+        """Frames read."""
+        return int(self.metrics["frames"])
+
+    @property
+    def keyframes(self) -> int:
+        """Keyframes of the pose graph."""
+        return int(self.metrics["keyframes"])
+
+    @property
+    def triangles(self) -> int:
+        """Triangles of the fused mesh."""
+        return int(self.metrics["mesh"]["triangles"])
+
+    @property
+    def trajectory(self) -> dict[str, Any] | None:
+        """ATE and RPE against ``groundtruth.txt``, None without it."""
+        return self.metrics.get("trajectory")
+
+    @property
+    def fruits_found(self) -> int | None:
+        """Fruits the fits found, None without masks."""
+        fruit = self.metrics.get("fruit")
+        return None if fruit is None else int(fruit.get("fruits_found", 0))
+
+
+def reconstruct_folder(folder: str | Path, out_dir: str | Path,
+                       config: ReconstructConfig | None = None, *,
+                       intrinsics: str | None = None, depth_scale: float | None = None,
                        masks: str | Path | None = None, skip_missing: bool = False,
-                       config: ReconstructConfig = ReconstructConfig(),
-                       progress: Progress | None = None, seed: int = 0) -> dict:
+                       progress: Progress | None = None, seed: int = 0) -> ReconstructResult:
     """:func:`reconstruct` on a folder path, the ``testbed reconstruct`` command.
 
     Parameters
@@ -251,8 +304,11 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path, *,
     intrinsics : str, optional
         ``"fx,fy,cx,cy"`` for the folder's image size; otherwise the folder's
         ``intrinsics.txt``.
-    depth_scale : float
-        Depth PNG units per metre (TUM 5000, ICL-NUIM's Open3D copy 1000).
+    config : ReconstructConfig, optional
+    intrinsics : str, optional
+    depth_scale : float, optional
+        Depth PNG units per metre (ICL-NUIM's Open3D copy: 1000); default the reader's
+        (:data:`recordings.tum.DEFAULT_DEPTH_SCALE`, TUM's 5000).
     masks : path, optional
         Folder of fruit masks named after the colour images (``rgb/<stem>.png`` ->
         ``<masks>/<stem>.png``, also ``<stem>_mask.png``; non-zero = fruit); frames without a mask
@@ -264,7 +320,10 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path, *,
     from algorithms.types import CameraIntrinsics
     from recordings.errors import RecordingFormatError
     from recordings.image_masks import read_mask_for
+    from recordings.tum import DEFAULT_DEPTH_SCALE
 
+    config = config or ReconstructConfig()
+    scale = DEFAULT_DEPTH_SCALE if depth_scale is None else depth_scale
     k = None
     missing = "skip" if skip_missing else "error"
     if intrinsics is not None:
@@ -273,12 +332,12 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path, *,
         except ValueError:
             raise ValidationError(f"--intrinsics: expected 'fx,fy,cx,cy' (four numbers), got "
                                   f"{intrinsics!r}") from None
-        probe = TumRgbdSequence(folder, depth_scale=depth_scale, missing=missing)
+        probe = TumRgbdSequence(folder, depth_scale=scale, missing=missing)
         if len(probe) == 0:
             raise RecordingFormatError(f"{folder}: no colour/depth pairs associate")
         h, w = probe.read_rgb(0).shape[:2]
         k = CameraIntrinsics(w, h, fx, fy, cx, cy)
-    seq = TumRgbdSequence(folder, intrinsics=k, depth_scale=depth_scale, missing=missing)
+    seq = TumRgbdSequence(folder, intrinsics=k, depth_scale=scale, missing=missing)
     source = None
     if masks is not None:
         mask_dir = Path(masks)
@@ -289,7 +348,8 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path, *,
         def source(i: int):
             return read_mask_for(mask_dir, seq.pairs[i].rgb.stem, shape)
 
-    return reconstruct(seq, out_dir, config, masks=source, progress=progress, rng=seed)
+    metrics = reconstruct(seq, out_dir, config, masks=source, progress=progress, rng=seed)
+    return ReconstructResult(metrics, Path(out_dir))
 
 
 def fit_summary(fit) -> dict:
@@ -384,8 +444,8 @@ def _fruit_fits(seq: TumRgbdSequence, model: Mapping[int, RGBDFrame], poses: lis
                 fits["error"] = f"{len(pts)} points"
                 entry[kind] = fits
                 continue
-            clean = kmeans_cleanup(pts, k=2 if config.cleanup == "fruits+1" else None,
-                                   rng=seed)
+            k_clean = 2 if config.cleanup is FruitCleanup.FRUITS_PLUS_1 else None
+            clean = kmeans_cleanup(pts, k=k_clean, rng=seed)
             kept = pts[clean.kept]
             fits["points_after_cleanup"] = int(len(kept))
             fits["cleanup_k"] = int(clean.k)
@@ -393,7 +453,7 @@ def _fruit_fits(seq: TumRgbdSequence, model: Mapping[int, RGBDFrame], poses: lis
             msac = fit_msac(kept, config.msac, rng=seed)
             fits["direct"] = fit_summary(direct)
             fits["msac"] = fit_summary(msac)
-            init = msac if config.sift_init == "msac" else direct
+            init = msac if config.sift_init is FitMethod.MSAC else direct
             if hasattr(init, "ellipsoid"):
                 sift = fit_sift_differences(
                     raw_a.rgb, mask_a, poses[ka], raw_b.rgb, poses[kb], k, init.ellipsoid,
@@ -405,7 +465,8 @@ def _fruit_fits(seq: TumRgbdSequence, model: Mapping[int, RGBDFrame], poses: lis
                                         initial_cost=float(sift.initial_cost))
             else:
                 fits["sift"] = {"ok": False,
-                                "reason": f"no {config.sift_init} fit to initialise from"}
+                                "reason": f"no {config.sift_init.value} fit to initialise "
+                                          "from"}
             entry[kind] = fits
         fruits.append(entry)
         progress(fi + 1, n_fruit, "fruit fits")

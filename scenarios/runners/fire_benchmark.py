@@ -13,26 +13,33 @@ frames per second (decoding excluded); plus a plot of detection delay per video.
 
 from __future__ import annotations
 
+import enum
 import math
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import yaml
 
-from algorithms.fire.quickblaze import QuickBlaze, QuickBlazeParams
+from algorithms.fire.quickblaze import FireDetector, QuickBlaze, QuickBlazeParams
+from scenarios import PARAMS_DIR
 from scenarios.config import ConfigError, build
 from scenarios.runner import RunContext, RunOutcome, save_figure
 
-__all__ = ["CONFIG", "FireBenchmarkConfig", "load_quickblaze_params", "run", "video_specs"]
+__all__ = ["FireBenchmarkConfig", "load_quickblaze_params", "run", "video_specs"]
 
-DEFAULT_PARAMS = Path(__file__).parent / "params" / "quickblaze.yaml"
-DETECTORS = {"quickblaze": ("flame", "smoke"), "flame": ("flame",), "smoke": ("smoke",)}
+DEFAULT_PARAMS = PARAMS_DIR / "quickblaze.yaml"
 #: focal length of the 320x240 analysis image for a 60 deg horizontal field of view
 FOCAL_PX = 277.0
+
+
+class FireSet(enum.StrEnum):
+    """The synthetic video sets (see the module docstring)."""
+
+    CALIBRATION = "calibration"  # T-1..T-3: 2 fire videos and 1 distractor, for calibration
+    BENCHMARK = "benchmark"      # Table 2.2: 20 fire and 10 distractor videos
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -41,21 +48,20 @@ class FireBenchmarkConfig:
 
     Attributes
     ----------
-    set : {"calibration", "benchmark"}
+    set : FireSet
     duration_s, fps : float
         Length and rate of each video.
     params : str
         QuickBlaze parameter file (``default``: ``scenarios/params/quickblaze.yaml``).
     """
 
-    set: Literal["calibration", "benchmark"] = "benchmark"
+    set: FireSet = FireSet.BENCHMARK
     duration_s: float = 10.0
     fps: float = 15.0
     params: str = "default"
-    detectors: list[str] = field(default_factory=lambda: ["quickblaze", "flame", "smoke"])
+    detectors: list[FireDetector] = field(default_factory=lambda: list(FireDetector))
 
 
-CONFIG = FireBenchmarkConfig
 
 
 def load_quickblaze_params(path: str | Path = "default") -> QuickBlazeParams:
@@ -156,10 +162,6 @@ def truth_summary(spec: object, truth: object) -> dict:
 
 def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
     """Generate the set, run the detectors, tabulate."""
-    for d in config.detectors:
-        if d not in DETECTORS:
-            raise ConfigError(f"config.detectors: unknown detector {d!r}; choose from "
-                              f"{sorted(DETECTORS)}")
     params = load_quickblaze_params(config.params)
     n_videos = len(video_specs(config.set, ctx.rng(0), config.duration_s, config.fps))
     rows = []
@@ -170,7 +172,7 @@ def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
     for i, (spec, kind, frames, truth) in enumerate(sets):
         row: dict = {**truth_summary(spec, truth), "kind": kind, "frames": len(frames)}
         for d in config.detectors:
-            det = QuickBlaze(params, DETECTORS[d])
+            det = QuickBlaze(params, d.streams)
             first, flagged, shown = None, 0, None
             t0 = time.perf_counter()
             for fr in frames:
