@@ -18,11 +18,10 @@ row frame well under 0.5 s on the CPU renderer.
 from __future__ import annotations
 
 import argparse
-import statistics
 import time
 
 import numpy as np
-from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
+from _report import add_repeats, emit, machine, machine_info, median_time, summary_row
 
 from sim.depth_noise import carmine_depth_noise
 from sim.field import (
@@ -35,14 +34,8 @@ from sim.field import (
 
 
 def _median_ms(fn, repeats: int) -> dict:
-    fn()  # warm-up (GL context, texture upload)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return {"median_ms": round(1000 * statistics.median(times), 2),
-            "min_ms": round(1000 * min(times), 2), "repeats": repeats}
+    # the warm-up call creates the GL context and uploads the textures
+    return median_time(fn, repeats).as_dict("ms", 2)
 
 
 def layout(name: str, seed: int, repeats: int) -> dict:
@@ -74,12 +67,20 @@ def layout(name: str, seed: int, repeats: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeats", type=int, default=15)
+    add_repeats(ap, 15)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out")
     args = ap.parse_args()
-    emit({"machine": machine(), "rows": layout("rows", args.seed, args.repeats),
-          "mock": layout("mock", args.seed, args.repeats)}, args.out)
+    res: dict = {"machine": machine(), "machine_info": machine_info(),
+                 "rows": layout("rows", args.seed, args.repeats),
+                 "mock": layout("mock", args.seed, args.repeats)}
+    res["summary"] = [
+        summary_row(f"field render, {name} layout, {key.split('_')[0]}", ours="sim.field",
+                    peer=None, ours_s=res[name][key]["median_ms"] / 1000, peer_s=None,
+                    input="one pose (s per frame)", resolution=key.split("_")[1],
+                    note="no peer: MuJoCo is the renderer")
+        for name in ("rows", "mock") for key in ("rgb_720x480", "rgbd_640x480")]
+    emit(res, args.out)
 
 
 if __name__ == "__main__":

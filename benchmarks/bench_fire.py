@@ -1,12 +1,13 @@
 """QuickBlaze throughput at 320x240, decoding excluded, single process.
 
 Run: ``python benchmarks/bench_fire.py [--set benchmark] [--seed 2] [--clips DIR]
-[--repeat 3] [--out FILE.json]``.
+[--repeats 3] [--out FILE.json]``.
 
 The videos are the ``fire-benchmark`` set (the scenario's seed and size: 30 videos of 10 s at
 15 fps, 320x240, generated in memory first), plus, with ``--clips``, every video in that folder
-(decoded to memory and resized to 320x240 first). Each video is run ``--repeat`` times through a
-fresh detector with the calibrated parameters and the best time is kept. Reported per set and
+(decoded to memory and resized to 320x240 first). Each video is run through a fresh detector with
+the calibrated parameters once untimed (warm-up) and then ``--repeats`` times; the median time is
+kept (``_report.median_time``; building the detector is not timed). Reported per set and
 detector: frames per second per video, their median and the worst video.
 ``quickblaze-2threads`` runs the flame and smoke streams of each frame on two threads (the
 parallel streams of Figure 2.1), to measure whether that pays here. Issue 5's goal: >= 400 fps
@@ -17,38 +18,41 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
 import numpy as np
-from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
+from _report import emit, machine, machine_info, median_time, summary_row
 
 from algorithms.fire.quickblaze import FlameStream, QuickBlaze, SmokeStream, _intensity
-from scenarios.fire_benchmark import generate_set, load_quickblaze_params
 from scenarios.runner import RunContext
+from scenarios.runners.fire_benchmark import generate_set, load_quickblaze_params
 
 STREAMS = {"quickblaze": ("flame", "smoke"), "flame": ("flame",), "smoke": ("smoke",)}
 
 
-def _fps_single(frames: list[np.ndarray], detector: str, params) -> float:
-    det = QuickBlaze(params, STREAMS[detector])
-    t0 = time.perf_counter()
-    for f in frames:
-        det.step(f)
-    return len(frames) / (time.perf_counter() - t0)
+def _fps_single(frames: list[np.ndarray], detector: str, params, repeats: int) -> float:
+    def run(det: QuickBlaze) -> None:
+        for f in frames:
+            det.step(f)
+
+    t = median_time(run, repeats, setup=lambda: QuickBlaze(params, STREAMS[detector]))
+    return len(frames) / t.median_s
 
 
-def _fps_threads(frames: list[np.ndarray], params, pool: ThreadPoolExecutor) -> float:
-    flame, smoke = FlameStream(params), SmokeStream(params)
-    t0 = time.perf_counter()
-    for k, f in enumerate(frames):
-        i = _intensity(f)
-        a = pool.submit(flame.step, f, k, i)
-        smoke.step(f, k, i)
-        a.result()
-    return len(frames) / (time.perf_counter() - t0)
+def _fps_threads(frames: list[np.ndarray], params, pool: ThreadPoolExecutor,
+                 repeats: int) -> float:
+    def run(streams: tuple[FlameStream, SmokeStream]) -> None:
+        flame, smoke = streams
+        for k, f in enumerate(frames):
+            i = _intensity(f)
+            a = pool.submit(flame.step, f, k, i)
+            smoke.step(f, k, i)
+            a.result()
+
+    t = median_time(run, repeats, setup=lambda: (FlameStream(params), SmokeStream(params)))
+    return len(frames) / t.median_s
 
 
 def main() -> None:
@@ -56,7 +60,8 @@ def main() -> None:
     ap.add_argument("--set", default="benchmark", choices=["benchmark", "calibration"])
     ap.add_argument("--seed", type=int, default=2, help="fire-benchmark's seed")
     ap.add_argument("--clips", help="also time every video in this folder")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeats", "--repeat", dest="repeats", type=int, default=3,
+                    help="timed runs per video after one warm-up run; the median is reported")
     ap.add_argument("--out")
     args = ap.parse_args()
     params = load_quickblaze_params("default")
@@ -73,7 +78,8 @@ def main() -> None:
             if p.suffix.lower() in (".mp4", ".avi"):
                 clips[p.name] = [cv2.resize(fr.rgb, (320, 240), interpolation=cv2.INTER_AREA)
                                  for _, fr in zip(range(600), VideoReader(p))]
-    res: dict = {"machine": machine(), "analysis_size": "320x240", "repeat": args.repeat,
+    res: dict = {"machine": machine(), "machine_info": machine_info(),
+                 "analysis_size": "320x240", "repeats": args.repeats, "warmup": 1,
                  "sets": {}}
     groups = {f"fire-{args.set} (seed {args.seed})": benchmark, "clips": clips}
     with ThreadPoolExecutor(1) as pool:
@@ -85,17 +91,23 @@ def main() -> None:
                 fps = {}
                 for name, frames in vids.items():
                     if det == "quickblaze-2threads":
-                        fps[name] = max(_fps_threads(frames, params, pool)
-                                        for _ in range(args.repeat))
+                        fps[name] = _fps_threads(frames, params, pool, args.repeats)
                     else:
-                        fps[name] = max(_fps_single(frames, det, params)
-                                        for _ in range(args.repeat))
+                        fps[name] = _fps_single(frames, det, params, args.repeats)
                 worst = min(fps, key=fps.get)
                 med = statistics.median(fps.values())
                 out[det] = {"median_fps": round(med, 1), "worst_fps": round(fps[worst], 1),
                             "worst_video": worst, "fps": {k: round(v, 1) for k, v in fps.items()}}
                 print(f"{group}, {det}: median {med:.0f} fps, worst {fps[worst]:.0f} fps "
                       f"({worst})", flush=True)
+    res["summary"] = [
+        summary_row(f"fire detection, {det}", ours="QuickBlaze", peer=None,
+                    ours_s=1 / v["median_fps"], peer_s=None,
+                    input=f"{group}, {res['sets'][group]['videos']} videos "
+                    "(s per frame, median over videos)", resolution="320x240",
+                    note=f"worst video {v['worst_fps']:.0f} fps; no peer")
+        for group, g in res["sets"].items() for det, v in g.items()
+        if det in ("quickblaze", "quickblaze-2threads")]
     emit(res, args.out)
 
 

@@ -11,12 +11,10 @@ from __future__ import annotations
 
 import argparse
 import platform
-import statistics
-import time
 
 import mujoco
 import numpy as np
-from _report import emit  # noqa: E402  (benchmarks/ helper)
+from _report import add_repeats, emit, machine_info, median_time, summary_row
 
 from sim.orbit_scene import OrbitSceneParams, build_orbit_scene, look_at
 from sim.render import Renderer, RenderOptions
@@ -24,14 +22,7 @@ from sim.scene import SceneBuilder
 
 
 def _timeit(fn, repeats):
-    fn()  # warm-up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return {"median_ms": 1000 * statistics.median(times), "min_ms": 1000 * min(times),
-            "max_ms": 1000 * max(times), "repeats": repeats}
+    return median_time(fn, repeats).as_dict("ms", 4)
 
 
 def contact_scene():
@@ -50,14 +41,15 @@ def contact_scene():
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeats", type=int, default=30)
+    add_repeats(ap, 30)
     ap.add_argument("--out")
     args = ap.parse_args()
 
     scene = build_orbit_scene(OrbitSceneParams(), np.random.default_rng(1))
     scene.place_camera_rig("rig", "rgbd", look_at([1.6, 0.0, 0.9], [0, 0, 0.1]))
     res = {"machine": f"{platform.node()} {platform.processor() or platform.machine()}, "
-                      f"MuJoCo {mujoco.__version__}, MUJOCO_GL=egl (Mesa)"}
+                      f"MuJoCo {mujoco.__version__}, MUJOCO_GL=egl (Mesa)",
+           "machine_info": machine_info()}
     with Renderer(scene, 640, 480) as r:
         res["render_640x480_rgb_depth_labels"] = _timeit(lambda: r.render("rgbd"), args.repeats)
         res["render_640x480_rgb_only"] = _timeit(lambda: r.render_rgb("rgbd"), args.repeats)
@@ -78,6 +70,15 @@ def main() -> None:
     boxes = contact_scene()
     res["physics_step_12_boxes_in_contact"] = per_step_us(boxes)
     res["physics_step_12_boxes_in_contact"]["ncon"] = int(boxes.data.ncon)
+    res["summary"] = [
+        summary_row("render RGB + depth + labels (MuJoCo, EGL)", ours="sim.render", peer=None,
+                    ours_s=res["render_640x480_rgb_depth_labels"]["median_ms"] / 1000,
+                    peer_s=None, input="rgbd-orbit table-top scene (s per frame)",
+                    resolution="640x480", note="no peer: MuJoCo is the renderer"),
+        summary_row("physics step (MuJoCo)", ours="12 boxes in contact", peer=None,
+                    ours_s=res["physics_step_12_boxes_in_contact"]["median_us"] / 1e6,
+                    peer_s=None, input="5 ms step (s per step)", resolution="",
+                    note="no peer")]
     emit(res, args.out)
 
 

@@ -26,7 +26,7 @@ from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
 from algorithms.counting.evaluation import set_statistics
 from algorithms.counting.method_c import colour_filter, count_method_c
 from algorithms.segmentation.dense import majority_labels
-from scenarios.mango_counting import MangoCountingConfig, _evaluate, calibrate, train_models
+from scenarios.runners.mango_counting import MangoCountingConfig, _evaluate, calibrate, train_models
 from sim.mango import MANGO_CLASSES, image_set
 
 

@@ -8,7 +8,8 @@ Run: ``python benchmarks/eval_counting_real.py [--data DIR] [--model DIR] [--out
   ``annotations/*.json`` (``count`` = fruit).
 
 The models are the testbed's defaults (trained and calibrated on the synthetic calibration set,
-:mod:`scenarios.count`) unless ``--model`` names a folder. These tiles are crops of larger frames,
+:mod:`scenarios.commands.count`) unless ``--model`` names a folder. These tiles are crops of larger
+frames,
 so the image width does not give the scale of the chapter's camera; the scale is set from the
 labels' median fruit length against 170 px, a 10 cm mango at 2 m on the native 4752-px frame
 (5.2.1's geometry) — the only use of the labels before counting. Counts are compared with the
@@ -23,12 +24,11 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from _report import emit, machine  # noqa: E402  (benchmarks/ helper)
+from _report import SHARED_DATA, emit, machine  # noqa: E402  (benchmarks/ helper)
 
-from scenarios.count import count_files
+from scenarios.commands.count import CountCommandConfig, CountMethod, count_files
 
-ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data" / "fruit"
+DATA = SHARED_DATA / "fruit"
 #: a 10 cm fruit 2 m from the chapter's camera, in native (4752 px wide) pixels
 NATIVE_FRUIT_PX = 170.0
 
@@ -79,9 +79,10 @@ def main() -> None:
                 row = {"set": name, "image": img.name, "labelled": true,
                        "fruit_px": round(fruit_px, 1), "scale": round(scale, 4)}
                 for m in ("A", "B", "C", "D"):
-                    s = count_files([img], Path(tmp) / f"{name}_{m}", method=m,
-                                    model=args.model, scale=scale)
-                    row[m] = s["images"][0]["count"]
+                    s = count_files([img], Path(tmp) / f"{name}_{m}",
+                                    CountCommandConfig(method=CountMethod(m), scale=scale),
+                                    model=args.model)
+                    row[m] = s.images[0]["count"]
                 results["images"].append(row)
     emit(results, args.out)
 
