@@ -187,7 +187,8 @@ def _cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run(name: str, seed: int | None, overrides: Sequence[str], out: str | None) -> int:
+def _run(name: str, seed: int | None, overrides: Sequence[str], out: str | None,
+         force: bool) -> int:
     from scenarios.registry import resolve
     from scenarios.runner import run_scenario
 
@@ -195,7 +196,7 @@ def _run(name: str, seed: int | None, overrides: Sequence[str], out: str | None)
     progress, close = _progress_bar()
     try:
         folder, outcome = run_scenario(spec, seed=seed, overrides=overrides, out_dir=out,
-                                       progress=progress)
+                                       progress=progress, force=force)
     finally:
         close()
     status = {None: "done", True: "checks passed", False: "CHECKS FAILED"}[outcome.passed]
@@ -204,11 +205,11 @@ def _run(name: str, seed: int | None, overrides: Sequence[str], out: str | None)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    return _run(args.scenario, args.seed, args.set or [], args.out)
+    return _run(args.scenario, args.seed, args.set or [], args.out, args.force)
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    return _run(DEMO_SCENARIO, args.seed, [], args.out)
+    return _run(DEMO_SCENARIO, args.seed, [], args.out, args.force)
 
 
 def _cmd_pursue(args: argparse.Namespace) -> int:
@@ -365,7 +366,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     try:
         backend = {} if args.backend is None else {"backend": args.backend}
         summary = run_sweep(sweep, args.out, workers=args.workers, address=args.address,
-                            progress=progress, **backend)
+                            progress=progress, force=args.force, **backend)
     finally:
         bar.close()
     line = (f"sweep {sweep.name}: {summary.total} runs ({summary.done} run, {summary.skipped} "
@@ -399,6 +400,10 @@ def _cmd_results(args: argparse.Namespace) -> int:
     return 0
 
 
+_FORCE_HELP = ("replace an earlier output of this command made with another configuration "
+               "(never a folder holding other files)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (exposed for tests and documentation)."""
     p = argparse.ArgumentParser(prog="testbed", description="Simulation-first testbed for "
@@ -416,7 +421,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, help="seed (default: the scenario's)")
     s.add_argument("--set", action="append", metavar="KEY.PATH=VALUE",
                    help="override a configuration value (repeatable)")
-    s.add_argument("--out", help="run folder (default runs/NAME/seed-N)")
+    s.add_argument("--out", help="run folder (default runs/NAME/seed-N): absent, empty or an "
+                   "earlier run of the same configuration")
+    s.add_argument("--force", action="store_true", help=_FORCE_HELP)
     s.set_defaults(func=_cmd_run)
     s = sub.add_parser("pursue", help="track a person in a video or OTB sequence (and localise "
                        "it with odometry)")
@@ -501,8 +508,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "every core)")
     s.add_argument("--address", help="Ray cluster address (with --backend ray; default: a "
                    "local instance, or RAY_ADDRESS)")
-    s.add_argument("--out", help="sweep folder (default runs/sweeps/NAME); an existing one is "
-                   "resumed")
+    s.add_argument("--out", help="sweep folder (default runs/sweeps/NAME); an existing one of "
+                   "the same sweep is resumed")
+    s.add_argument("--force", action="store_true", help="replace the folder of another sweep "
+                   "(never a folder holding other files)")
     s.add_argument("--no-report", action="store_true", help="skip writing report/")
     s.set_defaults(func=_cmd_sweep)
     s = sub.add_parser("report", help="plot a sweep's metrics against a swept parameter")
@@ -522,7 +531,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_cmd_results)
     s = sub.add_parser("demo", help=f"run the default scenario ({DEMO_SCENARIO})")
     s.add_argument("--seed", type=int)
-    s.add_argument("--out")
+    s.add_argument("--out", help="run folder (default runs/pursuit-demo/seed-N)")
+    s.add_argument("--force", action="store_true", help=_FORCE_HELP)
     s.set_defaults(func=_cmd_demo)
     return p
 

@@ -22,8 +22,9 @@ from typing import Any
 import numpy as np
 import yaml
 
-from recordings.atomic import atomic_dir, atomic_path, write_text_atomic
+from recordings.atomic import atomic_path, write_text_atomic
 from scenarios.config import ConfigError, apply_overrides, build, to_dict
+from scenarios.outputs import output_folder
 from scenarios.registry import ScenarioSpec, get_runner
 
 __all__ = ["Progress", "RunContext", "RunOutcome", "default_out_dir", "flatten_metrics",
@@ -164,7 +165,8 @@ def default_out_dir(spec: ScenarioSpec, seed: int) -> Path:
 
 def run_scenario(spec: ScenarioSpec, *, seed: int | None = None,
                  overrides: Sequence[str] = (), out_dir: str | Path | None = None,
-                 progress: Progress | None = None) -> tuple[Path, RunOutcome]:
+                 progress: Progress | None = None, force: bool = False
+                 ) -> tuple[Path, RunOutcome]:
     """Run a scenario and write its folder.
 
     Parameters
@@ -175,9 +177,14 @@ def run_scenario(spec: ScenarioSpec, *, seed: int | None = None,
     overrides : sequence of str
         ``key.path=value`` overrides of ``config``.
     out_dir : path, optional
-        Run folder; default :func:`default_out_dir`. Replaced if it exists.
+        Run folder; default :func:`default_out_dir`. It must be absent, empty or an earlier run
+        of the same scenario, seed and resolved configuration, which is replaced once the new
+        run is complete (:func:`scenarios.outputs.output_folder`); checked before the run.
     progress : callable, optional
         ``progress(done, total, message)``.
+    force : bool
+        Replace an earlier run in ``out_dir`` made with another configuration (never a folder
+        holding files that are not a run's).
 
     Returns
     -------
@@ -192,7 +199,8 @@ def run_scenario(spec: ScenarioSpec, *, seed: int | None = None,
     resolved = {"scenario": spec.name, "id": spec.id, "runner": spec.runner,
                 "family": spec.family.value, "seed": seed,
                 "overrides": list(overrides), "config": to_dict(config)}
-    with atomic_dir(out) as tmp:
+    identity = {k: resolved[k] for k in ("scenario", "runner", "seed", "config")}
+    with output_folder(out, "run", identity=identity, force=force) as tmp:
         write_text_atomic(tmp / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
         ctx = RunContext(tmp, seed, np.random.SeedSequence(seed),
                          progress or (lambda done, total, msg: None))

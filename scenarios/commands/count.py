@@ -30,6 +30,7 @@ from recordings.atomic import atomic_dir, write_text_atomic
 from recordings.errors import RecordingFormatError
 from recordings.image_masks import image_files, read_image
 from scenarios.config import ConfigError
+from scenarios.outputs import output_folder
 
 if TYPE_CHECKING:
     from scenarios.runners.mango_counting import MangoCountingConfig
@@ -198,35 +199,37 @@ def count_files(images: Sequence[str | Path], out: str | Path, config: CountComm
     files = image_files(images)
     if not files:
         raise RecordingFormatError("no images given")
-    models: dict = {}
-    if method != "A":
-        models = load_models(model) if model is not None else _default_models(progress)
-    if method in ("A", "D") and "method_a" not in models and model is None:
-        models = _default_models(progress)  # A's thresholds are calibrated too
-    counting = models_config(models)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["image", "count"])
-    rows = []
-    from algorithms.counting import NATIVE_WIDTH_PX
+    # the output folder is claimed before the models are trained or loaded (minutes)
+    with output_folder(out, "count", inputs=[*images, model]) as tmp:
+        models: dict = {}
+        if method != "A":
+            models = load_models(model) if model is not None else _default_models(progress)
+        if method in ("A", "D") and "method_a" not in models and model is None:
+            models = _default_models(progress)  # A's thresholds are calibrated too
+        counting = models_config(models)
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(["image", "count"])
+        rows = []
+        from algorithms.counting import NATIVE_WIDTH_PX
 
-    for i, f in enumerate(files):
-        rgb = read_image(f)
-        s = config.scale if config.scale is not None else rgb.shape[1] / NATIVE_WIDTH_PX
-        res = count_image(method.value, rgb, s, models, counting)
-        w.writerow([f.name, res.count])
-        rows.append({"image": str(f), "count": res.count,
-                     "centres_xy": res.centres_xy().round(1).tolist()})
-        img = rgb.copy()
-        for d in res.detections:
-            x0, y0, x1, y1 = d.bbox
-            cv2.rectangle(img, (x0, y0), (x1, y1), (255, 40, 40), max(1, rgb.shape[1] // 500))
-        cv2.imwrite(str(out / f"{f.stem}_overlay.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-        if progress:
-            progress(i + 1, len(files), "images")
-    write_text_atomic(out / "counts.csv", buf.getvalue())
-    result = CountResult(method, rows, out)
-    write_text_atomic(out / "counts.json", json.dumps(result.summary(), indent=2) + "\n")
+        for i, f in enumerate(files):
+            rgb = read_image(f)
+            s = config.scale if config.scale is not None else rgb.shape[1] / NATIVE_WIDTH_PX
+            res = count_image(method.value, rgb, s, models, counting)
+            w.writerow([f.name, res.count])
+            rows.append({"image": str(f), "count": res.count,
+                         "centres_xy": res.centres_xy().round(1).tolist()})
+            img = rgb.copy()
+            for d in res.detections:
+                x0, y0, x1, y1 = d.bbox
+                cv2.rectangle(img, (x0, y0), (x1, y1), (255, 40, 40),
+                              max(1, rgb.shape[1] // 500))
+            cv2.imwrite(str(tmp / f"{f.stem}_overlay.png"),
+                        cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+            if progress:
+                progress(i + 1, len(files), "images")
+        write_text_atomic(tmp / "counts.csv", buf.getvalue())
+        result = CountResult(method, rows, Path(out))
+        write_text_atomic(tmp / "counts.json", json.dumps(result.summary(), indent=2) + "\n")
     return result

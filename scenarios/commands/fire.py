@@ -26,8 +26,8 @@ import cv2
 
 from algorithms.fire.quickblaze import FireDetector, QuickBlaze, QuickBlazeParams
 from algorithms.types import ImageFrame
-from recordings.atomic import atomic_dir
 from recordings.video import VideoReader, VideoWriter
+from scenarios.outputs import output_folder
 
 __all__ = ["FireCommandConfig", "FireDetector", "FireResult", "run_fire"]
 
@@ -109,7 +109,11 @@ class FireResult:
 def run_fire(source: str | Path, config: FireCommandConfig | None = None, *,
              out_dir: str | Path = "runs/fire",
              progress: Callable[[int, int, str], None] | None = None) -> FireResult:
-    """Run a detector over a video; write ``events.json`` (and the annotated video)."""
+    """Run a detector over a video; write ``events.json`` (and the annotated video).
+
+    ``out_dir`` follows the output rule of :mod:`scenarios.outputs` (absent, empty or an earlier
+    ``fire`` output, never a folder holding the video).
+    """
     config = config or FireCommandConfig()
     det = QuickBlaze(config.params, config.detector.streams)
     reader = VideoReader(source)
@@ -118,7 +122,7 @@ def run_fire(source: str | Path, config: FireCommandConfig | None = None, *,
     first: int | None = None
     first_t: float | None = None
     busy = 0.0
-    with atomic_dir(out_dir) as tmp:
+    with output_folder(out_dir, "fire", inputs=[source]) as tmp:
         writer = (VideoWriter(tmp / "annotated.mp4", reader.fps or 25.0) if config.write_video
                   else None)
         try:

@@ -31,9 +31,10 @@ from algorithms.errors import ValidationError
 from algorithms.tracking.camshift import CamshiftParams, CamshiftTracker
 from algorithms.tracking.evaluation import otb_scores
 from algorithms.types import BoundingBox, CameraIntrinsics, ImageFrame
-from recordings.atomic import atomic_dir, write_text_atomic
+from recordings.atomic import write_text_atomic
 from recordings.errors import RecordingFormatError
 from scenarios.config import ConfigError
+from scenarios.outputs import output_folder
 
 __all__ = ["PursueConfig", "PursueResult", "opencv_trackers", "parse_box", "pursue",
            "read_sequence"]
@@ -222,7 +223,7 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
     other_boxes: dict[str, list] = {n: [] for n in others}
     other_ms: dict[str, list] = {n: [] for n in others}
     sample_imgs = []
-    with atomic_dir(out_dir) as tmp:
+    with output_folder(out_dir, "pursue", inputs=[source, navdata, mavlink]) as tmp:
         for fr in frames:
             if tracker is None:
                 tracker = CamshiftTracker(fr.rgb, init, config.tracker)

@@ -53,6 +53,7 @@ from algorithms.reconstruction.sift_fit import SiftFitParams, fit_sift_differenc
 from algorithms.types import Ellipsoid, Pose, RGBDFrame, Trajectory
 from recordings.atomic import write_text_atomic
 from recordings.tum import TumRgbdSequence, write_tum_rgbd, write_tum_trajectory
+from scenarios.outputs import output_folder
 
 __all__ = ["FruitCleanup", "ReconstructConfig", "ReconstructResult", "reconstruct",
            "reconstruct_folder"]
@@ -297,6 +298,9 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path,
                        progress: Progress | None = None, seed: int = 0) -> ReconstructResult:
     """:func:`reconstruct` on a folder path, the ``testbed reconstruct`` command.
 
+    ``out_dir`` follows the output rule of :mod:`scenarios.outputs`: it is replaced as a whole,
+    once the new results are complete.
+
     Parameters
     ----------
     folder : path
@@ -348,7 +352,9 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path,
         def source(i: int):
             return read_mask_for(mask_dir, seq.pairs[i].rgb.stem, shape)
 
-    metrics = reconstruct(seq, out_dir, config, masks=source, progress=progress, rng=seed)
+    # the whole folder is replaced (never a stale fits.json of an earlier run left in it)
+    with output_folder(out_dir, "reconstruct", inputs=[folder, masks]) as tmp:
+        metrics = reconstruct(seq, tmp, config, masks=source, progress=progress, rng=seed)
     return ReconstructResult(metrics, Path(out_dir))
 
 

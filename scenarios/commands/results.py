@@ -24,6 +24,7 @@ import yaml
 
 from recordings.atomic import write_text_atomic
 from scenarios.config import ConfigError
+from scenarios.outputs import claim_output, write_marker
 
 __all__ = ["FAMILY_TITLES", "ResultRun", "ResultsSummary", "collect_runs", "write_results"]
 
@@ -205,6 +206,8 @@ def write_results(paths: Sequence[str | Path], out_dir: str | Path = "docs/resul
         Run folders, sweep folders, or folders holding them (searched recursively).
     out_dir : path
         Folder of the pages; only the pages of the families found are (atomically) replaced.
+        It must be absent, empty or an earlier output of ``testbed results``
+        (:mod:`scenarios.outputs`).
     command : str, optional
         The command line quoted on each page (default: ``testbed results PATHS``).
 
@@ -223,8 +226,11 @@ def write_results(paths: Sequence[str | Path], out_dir: str | Path = "docs/resul
         by_family.setdefault(r.family, []).append(r)
     out = Path(out_dir)
     pages = {}
-    for family, group in sorted(by_family.items()):
-        path = out / f"{family}.md"
-        write_text_atomic(path, _page(family, group, command))
-        pages[path] = group
+    with claim_output(out, "results", inputs=paths):
+        out.mkdir(exist_ok=True)
+        write_marker(out, "results")
+        for family, group in sorted(by_family.items()):
+            path = out / f"{family}.md"
+            write_text_atomic(path, _page(family, group, command))
+            pages[path] = group
     return ResultsSummary(pages)

@@ -31,6 +31,7 @@ from recordings.image_masks import (
     write_mask_png,
 )
 from scenarios.config import ConfigError
+from scenarios.outputs import output_folder
 
 __all__ = ["PredictResult", "SegmentTrainConfig", "TrainResult", "overlay", "predict_files",
            "train_files"]
@@ -157,37 +158,37 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
     seg = DenseSegmenter.load(model)
     files = image_files(images)
     truth = MaskSource(masks) if masks is not None else None
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    rows, preds, gts, times = [], [], [], []
-    for i, f in enumerate(files):
-        rgb = read_image(f)
-        gt = truth.mask(f, rgb.shape[:2]) if truth is not None else None
-        rgb = _fit_size(rgb, max_side)
-        t0 = time.perf_counter()
-        r = seg.predict(rgb)
-        times.append(time.perf_counter() - t0)
-        write_mask_png(out / f"{f.stem}_mask.png", r.mask)
-        cv2.imwrite(str(out / f"{f.stem}_confidence.png"),
-                    np.clip(r.confidence * 255 + 0.5, 0, 255).astype(np.uint8))
-        if gt is not None:
-            if gt.shape != r.mask.shape:
-                gt = cv2.resize(gt.astype(np.uint8), (r.mask.shape[1], r.mask.shape[0]),
-                                interpolation=cv2.INTER_NEAREST).astype(bool)
-            preds.append(r.mask)
-            gts.append(gt)
-        cv2.imwrite(str(out / f"{f.stem}_overlay.png"),
-                    cv2.cvtColor(overlay(rgb, r.mask, gt), cv2.COLOR_RGB2BGR))
-        rows.append({"image": str(f), "fruit_fraction": float(r.mask.mean()),
-                     "seconds": times[-1]})
-        if progress:
-            progress(i + 1, len(files), "images")
-    scores = None
-    if preds:
-        s = score_frames(preds, gts)
-        scores = {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
-                  "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
-                  "iou": s.iou, "fruits": s.fruits, "frames": s.frames}
-    result = PredictResult(str(model), rows, float(np.median(times)), scores, out)
-    write_text_atomic(out / "summary.json", json.dumps(result.summary(), indent=2) + "\n")
+    with output_folder(out, "segment predict", inputs=[model, *images, masks]) as tmp:
+        rows, preds, gts, times = [], [], [], []
+        for i, f in enumerate(files):
+            rgb = read_image(f)
+            gt = truth.mask(f, rgb.shape[:2]) if truth is not None else None
+            rgb = _fit_size(rgb, max_side)
+            t0 = time.perf_counter()
+            r = seg.predict(rgb)
+            times.append(time.perf_counter() - t0)
+            write_mask_png(tmp / f"{f.stem}_mask.png", r.mask)
+            cv2.imwrite(str(tmp / f"{f.stem}_confidence.png"),
+                        np.clip(r.confidence * 255 + 0.5, 0, 255).astype(np.uint8))
+            if gt is not None:
+                if gt.shape != r.mask.shape:
+                    gt = cv2.resize(gt.astype(np.uint8), (r.mask.shape[1], r.mask.shape[0]),
+                                    interpolation=cv2.INTER_NEAREST).astype(bool)
+                preds.append(r.mask)
+                gts.append(gt)
+            cv2.imwrite(str(tmp / f"{f.stem}_overlay.png"),
+                        cv2.cvtColor(overlay(rgb, r.mask, gt), cv2.COLOR_RGB2BGR))
+            rows.append({"image": str(f), "fruit_fraction": float(r.mask.mean()),
+                         "seconds": times[-1]})
+            if progress:
+                progress(i + 1, len(files), "images")
+        scores = None
+        if preds:
+            s = score_frames(preds, gts)
+            scores = {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
+                      "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
+                      "iou": s.iou, "fruits": s.fruits, "frames": s.frames}
+        result = PredictResult(str(model), rows, float(np.median(times)), scores,
+                               Path(out))
+        write_text_atomic(tmp / "summary.json", json.dumps(result.summary(), indent=2) + "\n")
     return result

@@ -28,6 +28,7 @@ from algorithms.checks import coerce_enum
 from algorithms.optional import require
 from recordings.atomic import atomic_dir, write_bytes_atomic, write_text_atomic
 from scenarios.config import ConfigError, to_dict
+from scenarios.outputs import claim_output, write_marker
 from scenarios.runner import flatten_metrics, provenance
 from scenarios.sweeps.spec import SweepSpec, expand, is_complete
 from scenarios.sweeps.worker import RunResult, RunTask, execute, thread_env, worker_init
@@ -210,8 +211,13 @@ def _ray_results(tasks: Sequence[RunTask], workers: int, address: str | None
 def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike[str] | None = None, *,
               backend: SweepBackend | str = SweepBackend.LOCAL, workers: int | None = None,
               address: str | None = None,
-              progress: SweepProgress | None = None) -> SweepSummary:
+              progress: SweepProgress | None = None, force: bool = False) -> SweepSummary:
     """Run every incomplete run of ``sweep`` and write ``results.csv``.
+
+    The sweep folder must be absent, empty or a folder of the same sweep (its ``name``), which
+    is resumed: complete runs are kept, the others run (:mod:`scenarios.outputs`). A folder of
+    another sweep is refused unless ``force``, which removes it first; a folder holding other
+    files is always refused. Checked before any run starts.
 
     Parameters
     ----------
@@ -225,16 +231,31 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike[str] | None = None, *
         Ray cluster address (``ray`` backend only).
     progress : callable, optional
         ``progress(done, failed, skipped, total, elapsed_s)`` after each run.
+    force : bool
+        Replace the folder of another sweep.
     """
     backend = coerce_enum("--backend", backend, SweepBackend, error=ConfigError)
     if address is not None and backend is not SweepBackend.RAY:
         raise ConfigError("--address: only for --backend ray")
-    workers = workers or os.cpu_count() or 1
-    if workers < 1:
+    if workers is None:
+        workers = os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"--workers: expected a positive integer, got {workers}")
     root = Path(out_dir) if out_dir is not None else Path("runs") / "sweeps" / sweep.name
     tasks = expand(sweep)
-    root.mkdir(parents=True, exist_ok=True)
+    identity = {"sweep": sweep.name}
+    with claim_output(root, "sweep", identity=identity, force=force) as claim:
+        if claim.replace:  # the folder of another sweep (its marker checked), and --force
+            shutil.rmtree(root)
+        root.mkdir(parents=True, exist_ok=True)
+        write_marker(root, "sweep", identity)
+        return _run_tasks(sweep, tasks, root, backend, workers, address, progress)
+
+
+def _run_tasks(sweep: SweepSpec, tasks: Sequence[RunTask], root: Path, backend: SweepBackend,
+               workers: int, address: str | None, progress: SweepProgress | None
+               ) -> SweepSummary:
+    """Run the incomplete ``tasks`` into the claimed folder ``root``."""
     _clean_partials(root)
     write_text_atomic(root / "sweep.yaml", yaml.safe_dump(to_dict(sweep), sort_keys=False))
     rows = [_Row(t) for t in tasks]

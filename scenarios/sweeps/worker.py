@@ -97,8 +97,10 @@ def execute(task: RunTask, root: str | None) -> RunResult:
             out = tmp / "run"
         else:
             out = Path(root) / task.folder
+        # force: the sweep owns its run folders (its own claim checked the sweep file), so a run
+        # made by an earlier version of the scenario is replaced
         _, outcome = run_scenario(task.scenario, seed=task.seed, overrides=list(task.overrides),
-                                  out_dir=out)
+                                  out_dir=out, force=True)
         files = _read_tree(out) if tmp is not None else None
         return RunResult(task.index, True, wall_s=time.perf_counter() - t0,
                          passed=outcome.passed, files=files)
