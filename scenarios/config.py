@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
+import re
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -21,13 +23,29 @@ import yaml
 from algorithms.errors import TestbedError
 
 __all__ = ["ConfigError", "apply_overrides", "build", "describe", "load_yaml_spec",
-           "resolve_named", "to_dict"]
+           "check_name", "read_yaml_mapping", "resolve_named", "to_dict"]
 
 T = TypeVar("T")
 
 
+#: a number as text, as YAML 1.1 leaves ``1e12`` or ``-2.5E-3`` (exponent without a dot)
+_FLOAT_TEXT = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+
+
 class ConfigError(TestbedError, ValueError):
     """A scenario or configuration value is unknown, missing or of the wrong type."""
+
+
+def check_name(name: object) -> str:
+    """A scenario's or sweep's name, which becomes a folder name under ``runs/``.
+
+    Letters, digits, ``.``, ``_`` and ``-``, starting with a letter or digit: never a path
+    (``../../x``) or a hidden name.
+    """
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name):
+        raise ConfigError(f"name: expected letters, digits, '.', '_' or '-' (a folder name), "
+                          f"got {name!r}")
+    return name
 
 
 def _type_name(tp: Any) -> str:
@@ -113,8 +131,12 @@ def _convert(tp: Any, value: Any, path: str, base: Any = None) -> Any:
             raise ConfigError(f"{path}: expected an integer, got {value!r}")
         return value
     if tp is float:
+        if isinstance(value, str) and _FLOAT_TEXT.fullmatch(value.strip()):
+            value = float(value)  # YAML 1.1 reads 1e12 (no dot) as a string
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: expected a number, got {value!r}")
+        if math.isnan(value):
+            raise ConfigError(f"{path}: expected a number, got NaN")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
@@ -164,7 +186,11 @@ def build(cls: type[T], data: Mapping[str, Any] | None, path: str = "",
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{path or cls.__name__}: {exc}") from None
+        text = str(exc)
+        own = f"{cls.__name__}."  # a field's own check ("Params.rate: ..."): name its key path
+        if path and text.startswith(own):
+            raise ConfigError(f"{path}.{text.removeprefix(own)}") from None
+        raise ConfigError(f"{path or cls.__name__}: {text}") from None
 
 
 def _default(f: dataclasses.Field) -> Any:
@@ -241,24 +267,47 @@ def describe(cls: type, prefix: str = "") -> list[tuple[str, str, Any]]:
     return rows
 
 
-def load_yaml_spec(cls: type[T], path: Any, what: str) -> T:
-    """Read a YAML file whose top level builds ``cls`` (a scenario or sweep file).
+def read_yaml_mapping(path: Any, what: str, *, empty_ok: bool = False) -> dict[str, Any]:
+    """The top-level mapping of the YAML file ``path`` (a ``what`` file), or a ConfigError.
 
-    ``source`` defaults to the path. Errors name the file: ``no such <what> file``, not valid
-    YAML, not a mapping, or the key path of a wrong value.
+    Every way a user's file can be wrong gets one line naming it: absent, a folder, unreadable,
+    not UTF-8 text (a binary file), not valid YAML, or not a mapping at the top level. An empty
+    file is an empty mapping when ``empty_ok``.
     """
     from pathlib import Path
 
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such {what} file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: is a folder; expected a {what} file (YAML)") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not a text file; expected a {what} file (YAML, "
+                          "UTF-8)") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        detail = " ".join(str(exc).split())
+        raise ConfigError(f"{path}: not valid YAML ({detail})") from None
+    if data is None and empty_ok:
+        return {}
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: expected a mapping at the top level")
-    data = dict(data)
+        raise ConfigError(f"{path}: expected a mapping (key: value lines) at the top level of "
+                          f"the {what} file, got {type(data).__name__}")
+    return dict(data)
+
+
+def load_yaml_spec(cls: type[T], path: Any, what: str) -> T:
+    """Read a YAML file whose top level builds ``cls`` (a scenario or sweep file).
+
+    ``source`` defaults to the path. Errors name the file (:func:`read_yaml_mapping`) or the
+    key path of a wrong value.
+    """
+    data = read_yaml_mapping(path, what)
     data.setdefault("source", str(path))
     try:
         return build(cls, data)

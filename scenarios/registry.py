@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from scenarios import LIBRARY_DIR
-from scenarios.config import ConfigError, load_yaml_spec, resolve_named
+from scenarios.config import ConfigError, check_name, load_yaml_spec, resolve_named
 
 __all__ = ["LIBRARY_DIR", "RUNNERS", "Family", "Runner", "RunnerEntry", "ScenarioSpec",
            "get_runner", "library", "load_spec", "resolve"]
@@ -89,6 +89,9 @@ class ScenarioSpec:
     tuning_seeds: tuple[int, ...] = ()
     config: dict[str, Any] = field(default_factory=dict)
     source: str = ""
+
+    def __post_init__(self) -> None:
+        check_name(self.name)
 
     @property
     def family(self) -> Family:

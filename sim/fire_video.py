@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import coerce_enum
+from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE, POSITIVE, coerce_enum, validated
 from algorithms.types import ImageFrame
 from sim.errors import SceneError
 from sim.fire_effects import FlameEffect, FlameParams, SmokeEffect, SmokeParams, composite
@@ -74,6 +74,7 @@ class DistractorSpec:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(duration_s=POSITIVE, fps=POSITIVE, size=IMAGE_SIDE, noise_sigma=NON_NEGATIVE)
 class FireVideoSpec:
     """One synthetic video."""
 

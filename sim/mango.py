@@ -58,6 +58,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import find_objects
 
+from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE_INT, POSITIVE, Interval, validated
 from algorithms.types import Ellipsoid, Pose
 from sim.errors import SceneError
 from sim.mango_tree import FruitInfo, MangoTreeParams, add_mango_tree
@@ -104,6 +105,9 @@ _TREE_KEY = 16
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(width=IMAGE_SIDE, height=IMAGE_SIDE, hfov_deg=Interval(0.0, 180.0,
+           low_open=True, high_open=True), camera_distance_m=POSITIVE,
+           lamps=NON_NEGATIVE_INT)
 class MangoImagingParams:
     """The night imaging rig and the counting rule (dissertation 5.2.1, 5.2.3).
 

@@ -21,12 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from algorithms.checks import NON_NEGATIVE, POSITIVE, UNIT, validated
 from sim.ardrone import ArDroneCommand, ArDroneParams
 
 __all__ = ["FollowerParams", "HoverOnly", "ScriptedFollower"]
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(distance_m=POSITIVE, altitude_m=POSITIVE, distance_gain_per_s=NON_NEGATIVE,
+           min_distance_m=NON_NEGATIVE, yaw_gain_per_s=NON_NEGATIVE,
+           velocity_gain_rad_per_mps=NON_NEGATIVE, reaction_delay_s=NON_NEGATIVE,
+           sloppiness=UNIT, look_away_every_s=NON_NEGATIVE, look_away_s=NON_NEGATIVE)
 class FollowerParams:
     """The scripted follower.
 

@@ -11,12 +11,14 @@ centred in the image at a chosen distance and charges control effort; each term 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE, POSITIVE, check_number
 from algorithms.errors import TestbedError, ValidationError
 from sim.ardrone import ArDroneCommand
 from sim.pursuit_world import PathParams, PursuitWorld, PursuitWorldParams, build_pursuit_world
@@ -74,6 +76,19 @@ class PursuitEnv(gym.Env):
             raise UnsupportedRenderMode(f"render_mode: expected None or one of "
                                         f"{self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
+        if isinstance(image_size, str) or not isinstance(image_size, Sequence) or \
+                len(image_size) != 2:
+            raise ValidationError(f"image_size: expected (width, height), two integers, got "
+                                  f"{image_size!r}")
+        check_number("image_size", list(image_size), IMAGE_SIDE)
+        for name, value, interval in (
+                ("desired_distance_m", desired_distance_m, POSITIVE),
+                ("max_duration_s", max_duration_s, POSITIVE),
+                ("centering_weight", centering_weight, NON_NEGATIVE),
+                ("distance_weight", distance_weight, NON_NEGATIVE),
+                ("control_weight", control_weight, NON_NEGATIVE),
+                ("lost_penalty", lost_penalty, NON_NEGATIVE)):
+            check_number(name, value, interval)
         w, h = int(image_size[0]), int(image_size[1])
         self.camera = SIM_CAMERA.scaled(w, h)
         self.world_params = PursuitWorldParams(scene=scene,  # type: ignore[arg-type]

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, validated
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
 from sim import textures
 from sim.ardrone import ArDroneCommand, ArDroneFirmware, ArDroneParams, add_ardrone
@@ -64,6 +65,9 @@ TARGET_GROUP = 2
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(length_m=POSITIVE, speed_mps=POSITIVE, zigzag_amplitude_m=NON_NEGATIVE,
+           zigzag_period_m=POSITIVE, area_half_size_m=POSITIVE,
+           stop_every_m=NON_NEGATIVE, stop_s=NON_NEGATIVE)
 class PathParams:
     """The target's walk (see :func:`sim.human.make_path`)."""
 
@@ -78,6 +82,10 @@ class PathParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(start_distance_m=POSITIVE, start_altitude_m=POSITIVE,
+           occluders=NON_NEGATIVE_INT, occluder_spacing_m=POSITIVE,
+           bystanders=NON_NEGATIVE_INT, camera_blur_sigma_px=NON_NEGATIVE,
+           camera_noise_sigma=NON_NEGATIVE)
 class PursuitWorldParams:
     """Everything that defines one pursuit world.
 

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE, POSITIVE, UNIT, validated
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
 from sim.errors import SceneError
 
@@ -180,6 +181,7 @@ class NavdataSensor:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(width=IMAGE_SIDE, height=IMAGE_SIDE, fx=POSITIVE, fy=POSITIVE, fps=POSITIVE)
 class CameraPreset:
     """A front camera: image size, intrinsics, distortion and frame rate."""
 
@@ -284,6 +286,8 @@ class DistortionWarp:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(box_noise_lambda=NON_NEGATIVE, min_visible_fraction=UNIT,
+           min_box_px=NON_NEGATIVE)
 class BoxNoiseParams:
     """The box sensor of the dissertation's simulation (3.3).
 

@@ -18,7 +18,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import check_rgb
+from algorithms.checks import (
+    BYTE,
+    NON_NEGATIVE,
+    POSITIVE_INT,
+    UNIT,
+    Interval,
+    check_rgb,
+    validated,
+)
 from algorithms.cvtypes import u8
 from algorithms.types import BoundingBox
 
@@ -52,6 +60,8 @@ __all__ = [
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(flame_initial_threshold=BYTE, smoke_threshold=BYTE,
+           alpha=Interval(0.0, 1.0, low_open=True))
 class MotionParams:
     """Motion detection (2.2.2).
 
@@ -71,6 +81,7 @@ class MotionParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(red_threshold=BYTE, saturation_threshold=UNIT, intensity_threshold=BYTE)
 class FlameColorParams:
     """Flame colour model (2.2.3, after Chen et al. 2006).
 
@@ -90,6 +101,7 @@ class FlameColorParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(channel_difference=BYTE)
 class SmokeColorParams:
     """Smoke colour model (Celik et al. 2007): all channel differences below ``T`` (row 8: 10)."""
 
@@ -97,6 +109,8 @@ class SmokeColorParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(close_size=POSITIVE_INT, open_size=POSITIVE_INT,
+           min_perimeter_px=NON_NEGATIVE)
 class FlameMorphologyParams:
     """2.2.4: closing with a 5x5 vertical element, opening with 3x3, small-perimeter removal."""
 
@@ -106,6 +120,7 @@ class FlameMorphologyParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(size=POSITIVE_INT, min_perimeter_px=NON_NEGATIVE)
 class SmokeMorphologyParams:
     """2.2.4: 3x3 dilation then erosion, small-perimeter removal."""
 
@@ -114,6 +129,7 @@ class SmokeMorphologyParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(frames=POSITIVE_INT)
 class GrowthParams:
     """Growth-rate analysis (2.2.6): ``n`` frames after a flame region's birth.
 
@@ -134,6 +150,8 @@ class GrowthParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(growth_threshold=NON_NEGATIVE, frames=POSITIVE_INT, max_corners=POSITIVE_INT,
+           quality=Interval(0.0, 1.0, low_open=True), min_distance_px=NON_NEGATIVE)
 class FlowRateParams:
     """Flow-rate analysis (2.2.6, Eqs. 2.4-2.6).
 
@@ -155,6 +173,8 @@ class FlowRateParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(max_color_change=NON_NEGATIVE, omega_threshold=NON_NEGATIVE,
+           window_frames=POSITIVE_INT)
 class SmokeTurbulenceParams:
     """Smoke colour change and turbulence (2.2.7).
 

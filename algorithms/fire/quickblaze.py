@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import coerce_enum
+from algorithms.checks import Interval, coerce_enum, validated
 from algorithms.cvtypes import u8
 from algorithms.errors import ValidationError
 from algorithms.fire.blocks import (
@@ -80,6 +80,7 @@ class FireDetector(enum.StrEnum):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(analysis_size=Interval(16, 8192, integer=True))
 class QuickBlazeParams:
     """All of QuickBlaze's parameters (defaults: Table 2.1).
 

@@ -19,7 +19,7 @@ from algorithms.tracking.camshift import CamshiftParams, CamshiftTracker, TrackR
 from algorithms.tracking.evaluation import experiment_iv_rates, otb_scores
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
 from scenarios import PARAMS_DIR
-from scenarios.config import ConfigError, build
+from scenarios.config import ConfigError, build, read_yaml_mapping
 
 __all__ = ["DEFAULT_EKF_PARAMS", "TrackedFlight", "load_ekf_params", "localization_metrics",
            "mount_for", "save_ekf_params", "tracker_metrics"]
@@ -35,11 +35,8 @@ ABSENT_VISIBLE_FRACTION = 0.05
 def load_ekf_params(path: str | Path = "default") -> tuple[JointEkfParams, JointEkfParams]:
     """The joint filter's and the sensor-correction baseline's parameters from a YAML file."""
     p = DEFAULT_EKF_PARAMS if str(path) == "default" else Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such EKF parameter file") from None
-    if not isinstance(data, dict) or set(data) != {"joint", "sensor_correction"}:
+    data = read_yaml_mapping(p, "EKF parameter")
+    if set(data) != {"joint", "sensor_correction"}:
         raise ConfigError(f"{p}: expected the keys 'joint' and 'sensor_correction'")
     try:
         return (build(JointEkfParams, data["joint"], "joint"),

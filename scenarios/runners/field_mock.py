@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from algorithms.checks import POSITIVE_INT, validated
 from algorithms.segmentation.dense import SegmentationParams
 from algorithms.types import Trajectory
 from recordings.atomic import write_text_atomic
@@ -92,6 +93,7 @@ class MockReconstruction:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(frames=POSITIVE_INT)
 class FieldMockConfig:
     """Configuration of the ``field_mock`` runner.
 

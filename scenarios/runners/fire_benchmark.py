@@ -21,11 +21,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from algorithms.checks import POSITIVE, validated
 from algorithms.fire.quickblaze import FireDetector, QuickBlaze, QuickBlazeParams
 from scenarios import PARAMS_DIR
-from scenarios.config import ConfigError, build
+from scenarios.config import ConfigError, build, read_yaml_mapping
 from scenarios.runner import RunContext, RunOutcome, save_figure
 
 __all__ = ["FireBenchmarkConfig", "load_quickblaze_params", "run", "video_specs"]
@@ -43,6 +43,7 @@ class FireSet(enum.StrEnum):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(duration_s=POSITIVE, fps=POSITIVE)
 class FireBenchmarkConfig:
     """Configuration of the ``fire_benchmark`` runner.
 
@@ -67,10 +68,7 @@ class FireBenchmarkConfig:
 def load_quickblaze_params(path: str | Path = "default") -> QuickBlazeParams:
     """QuickBlaze parameters from YAML (keys of :class:`QuickBlazeParams`, nested)."""
     p = DEFAULT_PARAMS if str(path) == "default" else Path(path)
-    try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8")) or {}
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such QuickBlaze parameter file") from None
+    data = read_yaml_mapping(p, "QuickBlaze parameter", empty_ok=True)
     try:
         return build(QuickBlazeParams, data, "quickblaze")
     except ConfigError as exc:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import yaml
 
+from algorithms.checks import POSITIVE, validated
 from algorithms.fire.quickblaze import QuickBlaze, QuickBlazeParams
 from scenarios.config import to_dict
 from scenarios.runner import RunContext, RunOutcome
@@ -26,6 +27,7 @@ __all__ = ["FireCalibrationConfig", "run"]
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(duration_s=POSITIVE, fps=POSITIVE)
 class FireCalibrationConfig:
     """Grid of the search (each list is one parameter's candidate values)."""
 

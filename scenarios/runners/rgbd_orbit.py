@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import IMAGE_SIDE, POSITIVE, POSITIVE_INT, Interval, validated
 from algorithms.types import Pose, RGBDFrame, Trajectory
 from recordings.tum import DEFAULT_DEPTH_SCALE, TumRgbdSequence, write_tum_rgbd
 from scenarios.config import ConfigError
@@ -25,6 +26,8 @@ __all__ = ["CameraConfig", "OrbitConfig", "RgbdOrbitConfig", "run"]
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(width=IMAGE_SIDE, height=IMAGE_SIDE, fovy_deg=Interval(0.0, 180.0,
+           low_open=True, high_open=True))
 class CameraConfig:
     """The RGB-D camera. Defaults: 640x480 at 30 fps like the PrimeSense Carmine (6.3.1)."""
 
@@ -34,6 +37,7 @@ class CameraConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(frames=POSITIVE_INT, fps=POSITIVE, radius_m=POSITIVE)
 class OrbitConfig:
     """The circle the camera flies: ``frames`` poses over ``sweep_deg`` at ``fps``."""
 

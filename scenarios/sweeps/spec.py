@@ -45,7 +45,7 @@ from typing import Any
 import yaml
 
 from scenarios import LIBRARY_DIR
-from scenarios.config import ConfigError, load_yaml_spec, resolve_named, to_dict
+from scenarios.config import ConfigError, check_name, load_yaml_spec, resolve_named, to_dict
 from scenarios.registry import ScenarioSpec, resolve
 from scenarios.runner import resolve_config
 from scenarios.sweeps.worker import RunTask
@@ -164,9 +164,7 @@ class SweepSpec:
     source: str = ""
 
     def __post_init__(self) -> None:
-        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", self.name):
-            raise ConfigError(f"name: expected letters, digits, '.', '_' or '-', got "
-                              f"{self.name!r}")
+        check_name(self.name)
         if not self.scenarios:
             raise ConfigError("scenarios: expected at least one scenario")
         for k, values in self.grid.items():

@@ -11,7 +11,7 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from algorithms.checks import coerce_enum
+from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE, POSITIVE, Interval, coerce_enum, validated
 from sim.depth_noise import DepthNoiseParams
 from sim.errors import SceneError
 from sim.pineapple import PineappleParams, PlantStage
@@ -166,6 +166,10 @@ class FieldParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(width=IMAGE_SIDE, height=IMAGE_SIDE, fps=POSITIVE, hfov_deg=Interval(0.0,
+           180.0, low_open=True, high_open=True), speed_mps=POSITIVE,
+           shake_m=NON_NEGATIVE, shake_deg=NON_NEGATIVE, jitter_m=NON_NEGATIVE,
+           jitter_deg=NON_NEGATIVE)
 class FieldCameraParams:
     """A camera filming the field: image, rate, and how it moves.
 

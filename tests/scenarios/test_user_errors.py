@@ -1,0 +1,103 @@
+"""User errors on the command line: one line naming the option or key, exit code 2, no traceback.
+
+Cases from issue 20's list of hostile inputs (values out of range, NaN, malformed files).
+"""
+
+import math
+
+import pytest
+
+from scenarios.cli import main
+from scenarios.config import ConfigError, build, read_yaml_mapping
+from scenarios.registry import load_spec
+from scenarios.runners.pursuit import FlightConfig
+from tests.algorithms.fire.test_quickblaze import flame_frames
+from tests.scenarios.test_fire_command import write as write_video
+
+
+def _error(argv, capsys) -> str:
+    """The one-line error of a command that must fail with exit code 2."""
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "Traceback" not in err and err.startswith("testbed: error: "), err
+    assert len(err.strip().splitlines()) == 1, err
+    return err
+
+
+@pytest.mark.parametrize("setting, words", [
+    ("camera.width=0", "camera.width: expected an integer in [1, 8192], got 0"),
+    ("camera.width=-5", "got -5"),
+    ("camera.height=100000", "camera.height: expected an integer in [1, 8192]"),
+    ("orbit.frames=0", "orbit.frames: expected an integer >= 1"),
+    ("orbit.fps=.nan", "orbit.fps: expected a number, got NaN"),
+    ("orbit.fps=-30", "orbit.fps: expected a finite number > 0"),
+])
+def test_out_of_range_scenario_values(setting, words, capsys, tmp_path):
+    err = _error(["run", "rgbd-orbit", "--set", setting, "--out", str(tmp_path / "r")], capsys)
+    assert words in err
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize("setting, words", [
+    ("flight.world.path.speed_mps=-3",
+     "flight.world.path.speed_mps: expected a finite number > 0, got -3"),
+    ("flight.duration_s=0", "duration_s: expected a positive number of seconds"),
+    ("flight.duration_s=.inf", "duration_s: expected a positive number of seconds"),
+    ("flight.follower.sloppiness=2",
+     "flight.follower.sloppiness: expected a finite number in [0, 1]"),
+    ("flight.world.camera.width=0", "flight.world.camera.width: expected an integer"),
+])
+def test_out_of_range_flight_values(setting, words, capsys, tmp_path):
+    err = _error(["run", "pursuit-straight", "--set", setting, "--out", str(tmp_path / "r")],
+                 capsys)
+    assert words in err
+
+
+def test_fire_params_file_with_nan_or_negative_thresholds(tmp_path, capsys):
+    video = write_video(tmp_path / "a.avi", flame_frames()[:3])
+    for text, words in [("motion:\n  alpha: .nan\n", "quickblaze.motion.alpha: expected a "
+                         "number, got NaN"),
+                        ("flame_color:\n  red_threshold: -5\n", "quickblaze.flame_color."
+                         "red_threshold: expected a finite number in [0, 255], got -5"),
+                        ("flow: {growth_threshold: -1.0}\n", "growth_threshold"),
+                        ("motion: [1, 2\n", "not valid YAML"),
+                        ("- 1\n- 2\n", "expected a mapping"),
+                        ]:
+        p = tmp_path / "p.yaml"
+        p.write_text(text)
+        err = _error(["fire", str(video), "--params", str(p), "--out", str(tmp_path / "o")],
+                     capsys)
+        assert words in err and str(p) in err
+    binary = tmp_path / "bin.yaml"
+    binary.write_bytes(bytes(range(256)))
+    assert "not a text file" in _error(["fire", str(video), "--params", str(binary)], capsys)
+    assert "is a folder" in _error(["fire", str(video), "--params", str(tmp_path)], capsys)
+    assert not (tmp_path / "o").exists()
+
+
+def test_yaml_files_and_numbers_in_the_configuration_layer(tmp_path):
+    for content, words in [(b"", "expected a mapping"), (b"\xff\xfe\x00", "not a text file"),
+                           (b"a: [", "not valid YAML"), (b"just text", "got str")]:
+        p = tmp_path / "f.yaml"
+        p.write_bytes(content)
+        with pytest.raises(ConfigError, match=words):
+            read_yaml_mapping(p, "scenario")
+    (tmp_path / "empty.yaml").write_text("")
+    assert read_yaml_mapping(tmp_path / "empty.yaml", "parameter", empty_ok=True) == {}
+    # YAML 1.1 leaves an exponent without a dot as text: it is still a number
+    assert build(FlightConfig, {"duration_s": "1e1"}).duration_s == 10.0
+    with pytest.raises(ConfigError, match="expected a number, got 'ten'"):
+        build(FlightConfig, {"duration_s": "ten"})
+    with pytest.raises(ConfigError, match="NaN"):
+        build(FlightConfig, {"duration_s": math.nan})
+
+
+def test_scenario_names_cannot_leave_the_runs_folder(tmp_path):
+    p = tmp_path / "evil.yaml"
+    p.write_text("name: ../../evil\nrunner: rgbd_orbit\n")
+    with pytest.raises(ConfigError, match="name: expected letters, digits"):
+        load_spec(p)
+    p.write_text("name: .hidden\nrunner: rgbd_orbit\n")
+    with pytest.raises(ConfigError, match="a folder name"):
+        load_spec(p)
