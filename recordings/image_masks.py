@@ -68,12 +68,55 @@ def image_files(items: Sequence[str | os.PathLike[str]]) -> list[Path]:
     return files
 
 
-def read_image(path: str | os.PathLike[str]) -> NDArray[np.uint8]:
-    """An image file as (H, W, 3) uint8 RGB (grayscale is replicated)."""
+_JPEG_START, _JPEG_END = b"\xff\xd8", b"\xff\xd9"
+_PNG_START, _PNG_END = b"\x89PNG\r\n\x1a\n", b"IEND\xaeB`\x82"
+
+
+def _truncated(data: bytes) -> str | None:
+    """Why an encoded JPEG or PNG is cut short (no end marker), or None.
+
+    OpenCV decodes a truncated JPEG without an error, filling the missing rows with grey, so a
+    partly copied photo would otherwise be counted or segmented as if it were whole.
+    """
+    tail = data.rstrip(b"\x00\r\n\t ")
+    if data.startswith(_JPEG_START) and not tail.endswith(_JPEG_END):
+        return "a truncated JPEG (no end-of-image marker)"
+    if data.startswith(_PNG_START) and not tail.endswith(_PNG_END):
+        return "a truncated PNG (no IEND chunk)"
+    return None
+
+
+def read_image(path: str | os.PathLike[str], *, colour: bool = False) -> NDArray[np.uint8]:
+    """An image file as (H, W, 3) uint8 RGB (grayscale is replicated).
+
+    Parameters
+    ----------
+    path : path
+    colour : bool
+        Refuse a greyscale image (every pixel with equal channels): the colour models of
+        segmentation and counting would find no fruit in it, silently.
+
+    Raises
+    ------
+    RecordingFormatError
+        Naming the file: unreadable, not an image, a truncated JPEG or PNG, or (``colour``)
+        greyscale.
+    """
     path = Path(path)
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise RecordingFormatError(f"{path}: cannot be read ({exc.strerror})") from None
+    why = _truncated(data)
+    if why is not None:
+        raise RecordingFormatError(f"{path}: {why}")
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if img is None:
         raise RecordingFormatError(f"{path}: not a readable image")
+    if colour and np.array_equal(img[..., 0], img[..., 1]) and \
+            np.array_equal(img[..., 1], img[..., 2]):
+        raise RecordingFormatError(f"{path}: a greyscale image; segmentation and counting "
+                                   "need colour")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
@@ -184,12 +227,17 @@ class MaskSource:
 
 
 def read_image_masks(images: str | os.PathLike[str], masks: str | os.PathLike[str], *,
-                     color: Sequence[int] | None = None) -> Iterator[LabeledImage]:
-    """Yield each image of ``images`` with its mask from ``masks`` (folder or VIA JSON)."""
+                     color: Sequence[int] | None = None,
+                     colour_images: bool = False) -> Iterator[LabeledImage]:
+    """Yield each image of ``images`` with its mask from ``masks`` (folder or VIA JSON).
+
+    ``color`` picks the mask colour that marks the foreground; ``colour_images`` refuses
+    greyscale images (:func:`read_image`).
+    """
     files = list_images(images)
     source = MaskSource(masks, color=color)
     for f in files:
-        rgb = read_image(f)
+        rgb = read_image(f, colour=colour_images)
         yield LabeledImage(f.stem, rgb, source.mask(f, rgb.shape[:2]), f)
 
 

@@ -269,6 +269,10 @@ def _cmd_fire(args: argparse.Namespace) -> int:
     fps = "" if r.fps is None else f", {r.fps:.0f} fps"
     print(f"fire: {r.frames} frames, {first}, {r.alarm_frames} alarm frames{fps}; results in "
           f"{out}")
+    if r.truncated:
+        print(f"testbed: warning: {args.source} is truncated: it ends after frame "
+              f"{r.frames - 1} although its header promises more (events.json says "
+              "\"truncated\": true)", file=sys.stderr)
     return 0
 
 

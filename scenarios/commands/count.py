@@ -214,7 +214,7 @@ def count_files(images: Sequence[str | Path], out: str | Path, config: CountComm
         from algorithms.counting import NATIVE_WIDTH_PX
 
         for i, f in enumerate(files):
-            rgb = read_image(f)
+            rgb = read_image(f, colour=True)
             s = config.scale if config.scale is not None else rgb.shape[1] / NATIVE_WIDTH_PX
             res = count_image(method.value, rgb, s, models, counting)
             w.writerow([f.name, res.count])

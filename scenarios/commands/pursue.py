@@ -78,6 +78,13 @@ def read_sequence(source: str | Path, fps: float
                 except ValidationError as exc:
                     raise RecordingFormatError(f"{gt_path}:{lineno}: {exc}") from None
                 gt.append(b if b.area > 0 else None)
+            if not gt:
+                raise RecordingFormatError(f"{gt_path}: holds no box (expected one x,y,w,h "
+                                           "line per frame)")
+            if len(gt) != len(files):
+                raise RecordingFormatError(
+                    f"{gt_path}: {len(gt)} boxes for the {len(files)} images of {img_dir}; "
+                    "expected one x,y,w,h line per image (0,0,0,0 where the target is absent)")
 
         def frames() -> Iterator[ImageFrame]:
             for i, f in enumerate(files):
@@ -196,9 +203,12 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
         raise RecordingFormatError(f"{source}: no such video file or image folder")
     frames, gt, kind = read_sequence(src, config.folder_fps)
     if init is None:
-        if gt is None or gt[0] is None:
+        if gt is None:
             raise ValidationError("no initial box: pass --init x,y,w,h (the sequence has no "
                                   "groundtruth_rect.txt)")
+        if gt[0] is None:
+            raise ValidationError("no initial box: the first box of groundtruth_rect.txt is "
+                                  "empty (the target is absent); pass --init x,y,w,h")
         init = gt[0]
     samples = None
     if navdata or mavlink:
@@ -283,6 +293,13 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
         if samples is not None:
             from scenarios.evaluation.pursuit import load_ekf_params, localization
 
+            if not samples:
+                raise RecordingFormatError(f"{navdata or mavlink}: holds no navdata sample")
+            if samples[0].t_s > stamps[-1] or samples[-1].t_s < stamps[0]:
+                raise ValidationError(
+                    f"the navdata ({samples[0].t_s:.3f}-{samples[-1].t_s:.3f} s) does not "
+                    f"overlap the frames ({stamps[0]:.3f}-{stamps[-1]:.3f} s); put them on one "
+                    "clock with --navdata-offset SECONDS")
             joint, sensor = load_ekf_params(config.ekf_params)
             run = localization(samples, stamps, boxes, intrinsics, joint, sensor)
             used = sum(1 for s in samples if s.t_s <= stamps[-1] + 1e-9)

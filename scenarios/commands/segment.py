@@ -114,7 +114,7 @@ def train_files(images: str | Path, masks: str | Path, out: str | Path,
                 progress: Progress | None = None) -> TrainResult:
     """Train on an image + mask folder; write the model; return its training summary."""
     config = config or SegmentTrainConfig()
-    data = list(read_image_masks(images, masks))
+    data = list(read_image_masks(images, masks, colour_images=True))
     rgbs, ms = [], []
     for d in data:
         rgb, m = _fit_size(d.rgb, config.max_side), d.mask
@@ -161,7 +161,7 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
     with output_folder(out, "segment predict", inputs=[model, *images, masks]) as tmp:
         rows, preds, gts, times = [], [], [], []
         for i, f in enumerate(files):
-            rgb = read_image(f)
+            rgb = read_image(f, colour=True)
             gt = truth.mask(f, rgb.shape[:2]) if truth is not None else None
             rgb = _fit_size(rgb, max_side)
             t0 = time.perf_counter()

@@ -152,7 +152,7 @@ def _local_results(tasks: Sequence[RunTask], root: Path, workers: int
     while pending:
         pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)),
                                    mp_context=mp.get_context("spawn"),
-                                   initializer=worker_init, initargs=(threads,))
+                                   initializer=worker_init, initargs=(threads, os.getpid()))
         futures = {pool.submit(execute, t, str(root)): t for t in pending}
         pending = []
         try:

@@ -71,9 +71,35 @@ def thread_env(threads: int) -> dict[str, str]:
     return {k: str(max(1, int(threads))) for k in THREAD_VARS}
 
 
-def worker_init(threads: int) -> None:
-    """Pool initialiser: cap the threads of BLAS, OpenMP and llvmpipe in this process."""
+#: how often a pool worker checks that the sweep that started it is still alive
+PARENT_CHECK_S = 1.0
+
+
+def _exit_with(parent_pid: int) -> None:
+    """Watch ``parent_pid`` from a daemon thread; end this process when it is gone.
+
+    A pool worker whose sweep was killed (``kill -9`` leaves no chance to shut the pool down)
+    would otherwise finish the queued runs and then idle for ever.
+    """
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_CHECK_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
+def worker_init(threads: int, parent_pid: int | None = None) -> None:
+    """Pool initialiser: cap the threads of BLAS, OpenMP and llvmpipe in this process.
+
+    With ``parent_pid``, the worker also ends within :data:`PARENT_CHECK_S` of that process's
+    death.
+    """
     os.environ.update(thread_env(threads))
+    if parent_pid is not None:
+        _exit_with(parent_pid)
 
 
 def _read_tree(root: Path) -> dict[str, bytes]:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from recordings.errors import RecordingFormatError
-from recordings.image_masks import read_image_masks, write_mask_png
+from recordings.image_masks import read_image, read_image_masks, write_mask_png
 
 
 def _img(path, value=100, shape=(20, 30)):
@@ -66,3 +66,24 @@ def test_clear_errors(tmp_path):
     (tmp_path / "via.json").write_text(json.dumps({"x": {"filename": "other.png"}}))
     with pytest.raises(RecordingFormatError, match="no annotation for image a.png"):
         list(read_image_masks(tmp_path / "img", tmp_path / "via.json"))
+
+
+def test_read_image_refuses_truncated_files_and_on_request_greyscale(tmp_path):
+    rgb = np.zeros((20, 30, 3), np.uint8)
+    rgb[..., 0] = 200
+    for ext in (".jpg", ".png"):
+        ok, data = cv2.imencode(ext, rgb)
+        whole = tmp_path / f"whole{ext}"
+        whole.write_bytes(data.tobytes())
+        assert read_image(whole).shape == (20, 30, 3)
+        cut = tmp_path / f"cut{ext}"
+        cut.write_bytes(data.tobytes()[:-20])
+        with pytest.raises(RecordingFormatError, match=f"cut{ext}: a truncated"):
+            read_image(cut)
+    grey = tmp_path / "grey.png"
+    cv2.imwrite(str(grey), np.full((8, 8), 90, np.uint8))
+    assert read_image(grey).shape == (8, 8, 3)  # replicated by default
+    with pytest.raises(RecordingFormatError, match="grey.png: a greyscale image"):
+        read_image(grey, colour=True)
+    with pytest.raises(RecordingFormatError, match="cannot be read"):
+        read_image(tmp_path)

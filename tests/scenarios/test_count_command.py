@@ -114,3 +114,28 @@ def test_model_folder_round_trip_and_bad_input(setup, tmp_path, capsys):
     assert main(["count", str(setup / "images"), "--method", "A", "--scale", "-1",
                  "--out", str(tmp_path / "o")]) == 2
     assert "--scale" in capsys.readouterr().err
+
+
+def test_a_truncated_or_greyscale_image_stops_the_count_naming_it(setup, tmp_path, capsys):
+    """A partly copied JPEG decodes (grey bottom rows) and a greyscale photo counts 0 fruit:
+    both used to give a count; now the command stops with the file's name and writes nothing."""
+    base, _ = setup
+    folder = tmp_path / "imgs"
+    folder.mkdir()
+    good = cv2.imread(str(base / "images" / "tree0.png"))
+    ok, jpg = cv2.imencode(".jpg", good)
+    assert ok
+    (folder / "a.jpg").write_bytes(jpg.tobytes())
+    (folder / "b.jpg").write_bytes(jpg.tobytes()[: len(jpg) // 2])
+    out = tmp_path / "out"
+    assert main(["count", str(folder), "--method", "B", "--model", str(base / "model"),
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "b.jpg: a truncated JPEG" in err and "Traceback" not in err
+    assert not out.exists()
+    (folder / "b.jpg").unlink()
+    cv2.imwrite(str(folder / "c.png"), cv2.cvtColor(good, cv2.COLOR_BGR2GRAY))
+    assert main(["count", str(folder), "--method", "B", "--model", str(base / "model"),
+                 "--out", str(out)]) == 2
+    assert "c.png: a greyscale image" in capsys.readouterr().err
+    assert not out.exists()

@@ -219,6 +219,36 @@ def test_killed_worker_is_retried_and_killed_sweep_resumes(tmp_path):
     assert not list((out / "runs").rglob(".*.part"))
 
 
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="needs Linux /proc")
+def test_workers_end_when_the_sweep_is_killed(tmp_path):
+    """kill -9 of the sweep alone (not its process group): its pool workers end too, instead
+    of finishing the queued runs and idling; the folder is free for the next sweep."""
+    p = _sweep_file(tmp_path, seeds={"start": 1, "count": 4},
+                    set={"plot": False, "flight.duration_s": 8.0})
+    out = tmp_path / "s"
+    proc = _start(p, out)
+    _wait_ok_rows(out, 1, proc)
+    workers = _workers(proc.pid)
+    assert workers, "no worker process found"
+    proc.kill()
+    proc.wait(timeout=30)
+    t0 = time.monotonic()
+    while any(_alive(w) for w in workers) and time.monotonic() - t0 < 30:
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers), "pool workers outlived their sweep"
+    assert time.monotonic() - t0 < 10
+    s = run_sweep(load_sweep(p), out, workers=2)
+    assert s.ok
+
+
 def test_report_intervals_groups_and_cli(tmp_path, capsys):
     p = _sweep_file(tmp_path, seeds={"start": 1, "count": 3},
                     cases=[{BOX: 0.1}, {BOX: 0.3}])

@@ -5,6 +5,7 @@ Cases from issue 20's list of hostile inputs (values out of range, NaN, malforme
 
 import math
 
+import cv2
 import pytest
 
 from scenarios.cli import main
@@ -101,3 +102,41 @@ def test_scenario_names_cannot_leave_the_runs_folder(tmp_path):
     p.write_text("name: .hidden\nrunner: rgbd_orbit\n")
     with pytest.raises(ConfigError, match="a folder name"):
         load_spec(p)
+
+
+def _otb(folder, boxes, frames=3):
+    (folder / "img").mkdir(parents=True)
+    for i, f in enumerate(flame_frames()[:frames]):
+        cv2.imwrite(str(folder / "img" / f"{i:04d}.jpg"), cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    (folder / "groundtruth_rect.txt").write_text("".join(f"{b}\n" for b in boxes))
+    return folder
+
+
+def test_pursue_ground_truth_that_does_not_fit_the_frames(tmp_path, capsys):
+    short = _otb(tmp_path / "short", ["10,10,20,20"] * 2)
+    assert "2 boxes for the 3 images" in _error(["pursue", str(short), "--no-opencv", "--out",
+                                                 str(tmp_path / "o")], capsys)
+    empty = _otb(tmp_path / "empty", [])
+    assert "holds no box" in _error(["pursue", str(empty), "--out", str(tmp_path / "o")],
+                                    capsys)
+    absent = _otb(tmp_path / "absent", ["0,0,0,0", "10,10,20,20", "10,10,20,20"])
+    err = _error(["pursue", str(absent), "--out", str(tmp_path / "o")], capsys)
+    assert "first box of groundtruth_rect.txt is empty" in err and "--init" in err
+    for fps in ("0", "-5", ".inf"):
+        assert "folder_fps" in _error(["pursue", str(absent), "--fps", fps, "--init",
+                                       "10,10,20,20", "--out", str(tmp_path / "o")], capsys)
+    assert not (tmp_path / "o").exists()
+
+
+def test_pursue_navdata_on_another_clock(tmp_path, capsys):
+    from algorithms.types import NavdataSample
+    from recordings.navdata_csv import write_navdata_csv
+
+    seq = _otb(tmp_path / "seq", ["100,170,40,40"] * 3)  # on the lit floor
+    (seq / "camera.txt").write_text("300 300 160 120 320 240\n")
+    nav = tmp_path / "nav.csv"
+    write_navdata_csv(nav, [NavdataSample(t, 0, 0, 0, 1.0, 0, 0, 0) for t in (0.0, 0.05, 0.1)])
+    err = _error(["pursue", str(seq), "--navdata", str(nav), "--navdata-offset", "1000",
+                  "--no-opencv", "--out", str(tmp_path / "o")], capsys)
+    assert "does not overlap the frames" in err and "--navdata-offset" in err
+    assert not (tmp_path / "o").exists()
