@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
+import secrets
+import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -28,8 +29,13 @@ def save_npz_model(path: str | os.PathLike[str], header: Mapping,
     """Write ``header`` (JSON) and ``arrays`` to ``path`` atomically; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".part.npz", dir=path.parent)
-    os.close(fd)
+    while True:  # like mkstemp, but created with the umask's mode (mkstemp's is 0600)
+        tmp = str(path.parent / f".{path.stem}.{secrets.token_hex(4)}.part.npz")
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            break
+        except FileExistsError:
+            continue
     try:
         # mypy matches **arrays against savez_compressed's allow_pickle: bool; keys are names
         np.savez_compressed(tmp, header=np.array(json.dumps(dict(header))),
@@ -54,7 +60,7 @@ def load_npz_model(path: str | os.PathLike[str], names: Sequence[str], *, model_
             arrays = {k: z[k] for k in names}
     except FileNotFoundError:
         raise ValidationError(f"{path}: no such model file") from None
-    except (OSError, ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
         raise ValidationError(f"{path}: not a {what} ({type(exc).__name__}: {exc})") from None
     if not isinstance(header, dict) or header.get("format") != model_format:
         got = header.get("format") if isinstance(header, dict) else None

@@ -145,7 +145,8 @@ def read_navdata_csv(path: str | os.PathLike[str], *,
                     dropped += 1
                     continue
                 raise RecordingFormatError(f"{path}:{lineno}: column {bad} is NaN or infinite "
-                                           "(pass invalid='drop' to skip such rows)")
+                                           "(repair or remove the row; from Python, invalid='drop' "
+                                           "skips such rows)")
             if samples and values[0] <= samples[-1].t_s:
                 raise RecordingFormatError(f"{path}:{lineno}: column t_s: {values[0]:.6f} does "
                                            f"not increase (previous {samples[-1].t_s:.6f})")

@@ -246,7 +246,8 @@ class TumRgbdSequence:
             first = names[int(np.argmin(have))]
             raise RecordingFormatError(
                 f"{self.folder / first}: listed in {listing} but missing ({int(np.sum(~have))} of "
-                f"{have.size} listed files are missing; pass missing='skip' to drop them)")
+                f"{have.size} listed files are missing; to drop their frames pass --skip-missing "
+                "to testbed reconstruct, missing='skip' from Python)")
         return have
 
     def _read_intrinsics(self) -> CameraIntrinsics | None:

@@ -357,10 +357,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from scenarios.sweeps.report import write_report
 
     sweep = resolve_sweep(args.sweep)
-    bar = tqdm(desc=f"sweep {sweep.name}", unit="run", file=sys.stderr, dynamic_ncols=True)
+    bars: list[tqdm] = []  # opened on the first report, after run_sweep's checks
     start = time.perf_counter()
 
     def progress(done: int, failed: int, skipped: int, total: int, elapsed_s: float) -> None:
+        if not bars:
+            bars.append(tqdm(desc=f"sweep {sweep.name}", unit="run", file=sys.stderr,
+                             dynamic_ncols=True))
+        bar = bars[0]
         bar.total = total - skipped
         bar.n = done + failed
         bar.set_postfix_str(f"done {done}, failed {failed}, remaining "
@@ -372,7 +376,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         summary = run_sweep(sweep, args.out, workers=args.workers, address=args.address,
                             progress=progress, force=args.force, **backend)
     finally:
-        bar.close()
+        for bar in bars:
+            bar.close()
     line = (f"sweep {sweep.name}: {summary.total} runs ({summary.done} run, {summary.skipped} "
             f"already complete, {summary.failed} failed) in {summary.elapsed_s:.1f} s; results: "
             f"{summary.out_dir / 'results.csv'}")

@@ -155,6 +155,8 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
                   masks: str | Path | None = None, max_side: int | None = None,
                   progress: Progress | None = None) -> PredictResult:
     """Segment image files (or folders of them) with a saved model."""
+    if max_side is not None and (isinstance(max_side, bool) or max_side < 16):
+        raise ConfigError(f"--max-side: expected at least 16 pixels, got {max_side}")
     seg = DenseSegmenter.load(model)
     files = image_files(images)
     truth = MaskSource(masks) if masks is not None else None

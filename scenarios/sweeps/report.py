@@ -21,12 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from recordings.atomic import write_text_atomic
-from scenarios.config import ConfigError, build
+from scenarios.config import ConfigError, build, read_yaml_mapping
 from scenarios.runner import save_figure
-from scenarios.sweeps.run import FIXED_COLUMNS
+from scenarios.sweeps.run import FIXED_COLUMNS, ROW_STATUSES
 from scenarios.sweeps.spec import PlotSpec, SweepSpec, TotalSpec
 
 __all__ = ["PooledRatio", "SeriesPoint", "plot_from_args", "pool", "read_results", "summarise",
@@ -75,11 +74,31 @@ def read_results(folder: str | Path) -> tuple[SweepSpec, list[dict[str, str]]]:
         raise ConfigError(f"{folder}: not a sweep folder (expected results.csv and sweep.yaml "
                           "written by testbed sweep)")
     try:
-        sweep = build(SweepSpec, yaml.safe_load(spec_file.read_text(encoding="utf-8")))
-    except (ConfigError, yaml.YAMLError) as exc:
+        sweep = build(SweepSpec, read_yaml_mapping(spec_file, "sweep"))
+    except ConfigError as exc:
         raise ConfigError(f"{spec_file}: {exc}") from None
-    with table.open(newline="", encoding="utf-8") as f:
-        rows = list(csv.DictReader(f))
+    try:
+        with table.open(newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in FIXED_COLUMNS if c not in (reader.fieldnames or [])]
+            if missing:
+                raise ConfigError(f"{table}: the header lacks the column(s) {missing} of a "
+                                  "sweep's results (written by testbed sweep)")
+            rows = []
+            for row in reader:
+                where = f"{table}:{reader.line_num}"
+                if None in row or None in row.values():
+                    raise ConfigError(f"{where}: expected {len(reader.fieldnames or [])} "
+                                      "comma-separated columns as in the header")
+                if row["status"] not in ROW_STATUSES:
+                    raise ConfigError(f"{where}: status: expected one of {list(ROW_STATUSES)}, "
+                                      f"got {row['status']!r}")
+                if not row["seed"].isdigit():
+                    raise ConfigError(f"{where}: seed: expected a whole number, got "
+                                      f"{row['seed']!r}")
+                rows.append(row)
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ConfigError(f"{table}: not a results table ({exc})") from None
     return sweep, rows
 
 

@@ -83,6 +83,8 @@ class _Row:
 
 #: the table's columns besides the swept parameters and the metrics
 FIXED_COLUMNS = ("run", "scenario", "seed", "status", "error", "overrides")
+#: the values of results.csv's ``status`` column
+ROW_STATUSES = ("pending", "ok", "failed")
 
 
 def metric_column(metric: str, param_keys: Sequence[str]) -> str:
@@ -208,6 +210,40 @@ def _ray_results(tasks: Sequence[RunTask], workers: int, address: str | None
             ray.shutdown()
 
 
+#: seconds to wait for a Ray cluster's address to answer before giving up
+RAY_CONNECT_TIMEOUT_S = 5.0
+
+
+def _check_ray_address(address: str) -> None:
+    """Fail fast, with one line, on a Ray address nothing answers at (``ray.init`` waits long).
+
+    ``HOST:PORT`` is the cluster's GCS address (``ray start --head`` prints it; port 6379 by
+    default), what the ``cluster`` extra's plain ``ray`` joins; ``ray://HOST:PORT`` is Ray
+    Client, which needs ``ray[client]``. ``auto`` and ``local`` pass through.
+    """
+    import importlib.util
+    import socket
+
+    if address in ("auto", "local"):
+        return
+    client = address.startswith("ray://")
+    if client and importlib.util.find_spec("grpc") is None:
+        raise ConfigError(f"--address {address}: Ray Client (ray://) needs `pip install "
+                          "'ray[client]'`; or give the cluster's GCS address HOST:6379")
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ConfigError(f"--address {address}: expected HOST:PORT (the cluster's GCS address, "
+                          "e.g. 10.0.0.5:6379), ray://HOST:PORT, auto or local")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)),
+                                 timeout=RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        reason = (f"no answer within {RAY_CONNECT_TIMEOUT_S:g} s" if isinstance(exc, TimeoutError)
+                  else exc.strerror or type(exc).__name__)
+        raise ConfigError(f"--address {address}: no Ray cluster answers there "
+                          f"({reason})") from None
+
+
 def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike[str] | None = None, *,
               backend: SweepBackend | str = SweepBackend.LOCAL, workers: int | None = None,
               address: str | None = None,
@@ -237,6 +273,8 @@ def run_sweep(sweep: SweepSpec, out_dir: str | os.PathLike[str] | None = None, *
     backend = coerce_enum("--backend", backend, SweepBackend, error=ConfigError)
     if address is not None and backend is not SweepBackend.RAY:
         raise ConfigError("--address: only for --backend ray")
+    if address is not None:
+        _check_ray_address(address)
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:

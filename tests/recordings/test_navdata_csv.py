@@ -49,7 +49,8 @@ def test_nan_rows_error_or_drop(tmp_path):
     parts[5] = "nan"
     lines[3] = ",".join(parts)
     p.write_text("\n".join(lines) + "\n")
-    with pytest.raises(RecordingFormatError, match=r"n.csv:4: column vx_mm_s is NaN"):
+    with pytest.raises(RecordingFormatError,
+                       match=r"n.csv:4: column vx_mm_s is NaN.*repair or remove the row"):
         read_navdata_csv(p)
     r = read_navdata_csv(p, invalid="drop")
     assert len(r.samples) == 4 and r.dropped_rows == 1

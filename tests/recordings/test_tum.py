@@ -138,7 +138,7 @@ def test_real_tum_fr1_desk(shared_data):
         pytest.skip("tum_fr1_desk_9f not present")
     fr1 = CameraIntrinsics(640, 480, 517.3, 516.5, 318.6, 255.3)
     # the folder lists the whole sequence in rgb.txt but ships 9 frames
-    with pytest.raises(RecordingFormatError, match="listed in rgb.txt but missing"):
+    with pytest.raises(RecordingFormatError, match="listed in rgb.txt but missing.*--skip-missing"):
         TumRgbdSequence(src, intrinsics=fr1)
     seq = TumRgbdSequence(src, intrinsics=fr1, missing="skip")
     assert len(seq) == 9

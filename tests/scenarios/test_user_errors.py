@@ -140,3 +140,65 @@ def test_pursue_navdata_on_another_clock(tmp_path, capsys):
                   "--no-opencv", "--out", str(tmp_path / "o")], capsys)
     assert "does not overlap the frames" in err and "--navdata-offset" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_model_files_that_are_not_models(tmp_path, capsys):
+    from algorithms.errors import ValidationError
+    from algorithms.segmentation.dense import DenseSegmenter
+
+    for name, content in [("zero.npz", b""), ("text.npz", b"not a zip at all"),
+                          ("cut.npz", b"PK\x03\x04" + bytes(40))]:
+        p = tmp_path / name
+        p.write_bytes(content)
+        with pytest.raises(ValidationError, match=f"{name}: not a "):
+            DenseSegmenter.load(p)
+    image = tmp_path / "a.png"
+    cv2.imwrite(str(image), flame_frames()[0])
+    err = _error(["segment", "predict", str(tmp_path / "cut.npz"), str(image),
+                  "--out", str(tmp_path / "o")], capsys)
+    assert "cut.npz: not a " in err
+    for side in ("0", "8"):
+        err = _error(["segment", "predict", str(tmp_path / "cut.npz"), str(image),
+                      "--max-side", side, "--out", str(tmp_path / "o")], capsys)
+        assert f"--max-side: expected at least 16 pixels, got {side}" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_results_tables_that_a_sweep_did_not_write(tmp_path, capsys):
+    from scenarios.sweeps.report import read_results
+
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    (folder / "sweep.yaml").write_text("name: s\nscenarios: [pursuit-localization]\n"
+                                       "seeds: [1]\n")
+    header = "run,scenario,seed,status,error,overrides,x\n"
+    for body, words in [("a,b\n1,2\n", "the header lacks the column(s) ['run'"),
+                        (header + "r,pursuit-localization,1,ok,,,0.5,9\n",
+                         "results.csv:2: expected 7 comma-separated columns"),
+                        (header + "r,pursuit-localization,1,ok,\n", "expected 7 comma-separated"),
+                        (header + "r,pursuit-localization,1,done,,,0.5\n",
+                         "results.csv:2: status: expected one of ['pending', 'ok', 'failed']"),
+                        (header + "r,pursuit-localization,one,ok,,,0.5\n",
+                         "seed: expected a whole number, got 'one'")]:
+        (folder / "results.csv").write_text(body)
+        with pytest.raises(ConfigError, match=words.replace("(", r"\(").replace(")", r"\)")
+                           .replace("[", r"\[").replace("]", r"\]")):
+            read_results(folder)
+    (folder / "results.csv").write_bytes(b"\xff\xfe" + bytes(range(200)))
+    assert "not a results table" in _error(["report", str(folder)], capsys)
+    (folder / "results.csv").write_text(header + "r,pursuit-localization,1,ok,,,0.5\n")
+    assert len(read_results(folder)[1]) == 1
+
+
+@pytest.mark.parametrize("address, words", [
+    ("nohost", "expected HOST:PORT"),
+    ("127.0.0.1:notaport", "expected HOST:PORT"),
+    ("127.0.0.1:1", "no Ray cluster answers there"),
+])
+def test_ray_addresses_nothing_answers_at(address, words, tmp_path, capsys):
+    from tests.scenarios.test_sweep import _sweep_file
+
+    err = _error(["sweep", str(_sweep_file(tmp_path)), "--backend", "ray", "--address", address,
+                  "--out", str(tmp_path / "o")], capsys)
+    assert f"--address {address}: {words}" in err
+    assert not (tmp_path / "o").exists()
