@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from algorithms.errors import ValidationError
 
-__all__ = ["load_npz_model", "save_npz_model"]
+__all__ = ["load_npz_model", "npz_model_format", "save_npz_model"]
 
 
 def save_npz_model(path: str | os.PathLike[str], header: Mapping,
@@ -45,6 +45,21 @@ def save_npz_model(path: str | os.PathLike[str], header: Mapping,
         if os.path.exists(tmp):
             os.unlink(tmp)
     return path
+
+
+def npz_model_format(path: str | os.PathLike[str]) -> str | None:
+    """The ``format`` of the model file ``path`` wrote by :func:`save_npz_model`, else None.
+
+    None for anything that is not such a model (another ``.npz``, a text file, a folder).
+    """
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            header = json.loads(str(z["header"]))
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile,
+            AttributeError):
+        return None
+    fmt = header.get("format") if isinstance(header, dict) else None
+    return fmt if isinstance(fmt, str) else None
 
 
 def load_npz_model(path: str | os.PathLike[str], names: Sequence[str], *, model_format: str,

@@ -286,7 +286,8 @@ def _cmd_segment(args: argparse.Namespace) -> int:
     progress, close = _progress_bar()
     try:
         if args.segment_command == "train":
-            r = train_files(args.images, args.masks, args.out, config, progress=progress)
+            r = train_files(args.images, args.masks, args.out, config, force=args.force,
+                            progress=progress)
             close()
             t = r.training
             print(f"segment train: {r.images} images, {r.histograms} training histograms, C "
@@ -494,7 +495,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--images", required=True, help="folder of images")
     t.add_argument("--masks", required=True, help="folder of masks (matched by file stem) or a "
                    "VIA annotation JSON")
-    t.add_argument("--out", required=True, help="model file to write (.npz)")
+    t.add_argument("--out", required=True, help="model file to write (.npz): absent, or an "
+                   "earlier model replaced with --force")
+    t.add_argument("--force", action="store_true", help="replace an earlier model at --out")
     _add_config_options(t, "scenarios.commands.segment:SegmentTrainConfig", [
         _Option("--seed", "seed", "seed of the dictionary and the SVM's sampling"),
         _Option("--neighbours", "segmentation.neighbours", "N: superpixels within N hops join "

@@ -64,6 +64,20 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+def _same_form(tp: Any, value: Any) -> bool:
+    """Whether ``value`` has the form of ``tp`` (a mapping for a dataclass, a list for a list).
+
+    A union whose value has the form of exactly one member reports that member's error.
+    """
+    origin = typing.get_origin(tp)
+    if isinstance(value, Mapping):
+        return (dataclasses.is_dataclass(tp) and isinstance(tp, type)) or \
+            origin in (dict, Mapping)
+    if isinstance(value, (list, tuple)):
+        return origin in (tuple, list, Sequence)
+    return False
+
+
 def _convert(tp: Any, value: Any, path: str, base: Any = None) -> Any:
     """``value`` as type ``tp``; a mapping for a dataclass updates ``base`` when it is one."""
     origin = typing.get_origin(tp)
@@ -85,14 +99,17 @@ def _convert(tp: Any, value: Any, path: str, base: Any = None) -> Any:
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
-        errors = []
+        shaped = []  # the members whose form the value has: their own error says more
         for a in args:
             if a is type(None):
                 continue
             try:
                 return _convert(a, value, path, base)
             except ConfigError as exc:
-                errors.append(str(exc))
+                if _same_form(a, value):
+                    shaped.append(exc)
+        if len(shaped) == 1:
+            raise shaped[0]
         raise ConfigError(f"{path}: expected {_type_name(tp)}, got {value!r}")
     if origin is typing.Literal:
         if value not in args:

@@ -33,7 +33,7 @@ import json
 import os
 import re
 import shutil
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,8 +41,8 @@ from typing import Any
 from algorithms.errors import TestbedError
 from recordings.atomic import atomic_dir, write_text_atomic
 
-__all__ = ["MARKER", "OutputClaim", "OutputFolderError", "claim_output", "output_folder",
-           "read_marker", "write_marker"]
+__all__ = ["MARKER", "OutputClaim", "OutputFolderError", "check_output_file", "claim_output",
+           "output_folder", "read_marker", "write_marker"]
 
 #: The file every command writes into its output folder: ``{"command": ..., "identity": ...}``.
 MARKER = ".testbed-output.json"
@@ -250,3 +250,50 @@ def output_folder(path: str | os.PathLike[str], command: str, *, identity: Any =
                       option=option) as claim, atomic_dir(claim.path) as tmp:
         yield tmp
         write_marker(tmp, command, identity)
+
+
+def check_output_file(path: str | os.PathLike[str], command: str, *,
+                      is_own: Callable[[Path], bool], force: bool = False,
+                      inputs: Iterable[str | os.PathLike[str] | None] = (),
+                      option: str = "--out") -> Path:
+    """The output-folder rule for a command that writes one file (a model), checked up front.
+
+    ``path`` may be absent, or a file that ``command`` wrote earlier (``is_own`` recognises it;
+    it is replaced only with ``force``, since it holds finished work). A folder, a file the
+    command did not write, an input, a parent that cannot be written: refused with
+    :class:`OutputFolderError` before any work. The file itself is then written atomically by
+    the command (temporary file beside it, renamed), so a kill leaves the earlier one intact.
+    """
+    target = Path(path)
+    for item in inputs:
+        if item is None or not Path(item).exists():
+            continue
+        if target.resolve() == Path(item).resolve():
+            raise OutputFolderError(f"{option} {target}: is one of the inputs; choose another "
+                                    "file")
+        if _is_within(target.resolve(), Path(item).resolve()):
+            raise OutputFolderError(f"{option} {target}: lies in the input folder {item}; "
+                                    "choose a file outside the inputs")
+    if target.is_dir():
+        raise OutputFolderError(f"{option} {target}: is a folder; expected a file name")
+    if target.exists():
+        if not is_own(target):
+            raise OutputFolderError(f"{option} {target}: exists and was not written by testbed "
+                                    f"{command}; choose another file name (nothing was changed)")
+        if not force:
+            raise OutputFolderError(f"{option} {target}: holds an earlier output of testbed "
+                                    f"{command}; pass --force to replace it (nothing was "
+                                    "changed)")
+        if not os.access(target, os.W_OK):
+            raise OutputFolderError(f"{option} {target}: is not writable")
+    parent = target.parent
+    if parent.exists() and not parent.is_dir():
+        raise OutputFolderError(f"{option} {target}: {parent} is a file, not a folder")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputFolderError(f"{option} {target}: cannot create {parent} "
+                                f"({exc.strerror})") from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputFolderError(f"{option} {target}: {parent} is not writable")
+    return target

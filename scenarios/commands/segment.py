@@ -20,7 +20,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from algorithms.segmentation.dense import DenseSegmenter, SegmentationParams
+from algorithms.model_files import npz_model_format
+from algorithms.segmentation.dense import MODEL_FORMAT, DenseSegmenter, SegmentationParams
 from algorithms.segmentation.metrics import score_frames
 from recordings.atomic import write_text_atomic
 from recordings.image_masks import (
@@ -31,7 +32,7 @@ from recordings.image_masks import (
     write_mask_png,
 )
 from scenarios.config import ConfigError
-from scenarios.outputs import output_folder
+from scenarios.outputs import check_output_file, output_folder
 
 __all__ = ["PredictResult", "SegmentTrainConfig", "TrainResult", "overlay", "predict_files",
            "train_files"]
@@ -110,10 +111,16 @@ class PredictResult:
 
 
 def train_files(images: str | Path, masks: str | Path, out: str | Path,
-                config: SegmentTrainConfig | None = None, *,
+                config: SegmentTrainConfig | None = None, *, force: bool = False,
                 progress: Progress | None = None) -> TrainResult:
-    """Train on an image + mask folder; write the model; return its training summary."""
+    """Train on an image + mask folder; write the model; return its training summary.
+
+    ``out`` follows :func:`scenarios.outputs.check_output_file`: absent, or an earlier model
+    (replaced only with ``force``); checked before the images are read.
+    """
     config = config or SegmentTrainConfig()
+    check_output_file(out, "segment train", force=force, inputs=(images, masks),
+                      is_own=lambda p: npz_model_format(p) == MODEL_FORMAT)
     data = list(read_image_masks(images, masks, colour_images=True))
     rgbs, ms = [], []
     for d in data:

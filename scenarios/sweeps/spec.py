@@ -66,9 +66,10 @@ class SeedRange:
     count: int = 1
 
     def __post_init__(self) -> None:
-        if self.start < 0 or self.count < 1:
-            raise ConfigError(f"seeds: expected start >= 0 and count >= 1, got start "
-                              f"{self.start}, count {self.count}")
+        if self.start < 0:
+            raise ConfigError(f"start: expected an integer >= 0, got {self.start}")
+        if self.count < 1:
+            raise ConfigError(f"count: expected an integer >= 1, got {self.count}")
 
     def values(self) -> list[int]:
         """The seeds in order."""

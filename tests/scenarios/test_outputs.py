@@ -6,6 +6,7 @@ import stat
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -257,3 +258,83 @@ def test_results_never_write_into_the_runs_they_read(tmp_path, capsys):
     rc, _ = _cli(["results", str(runs), "--out", str(tmp_path / "pages")], capsys)
     assert rc == 0 and (tmp_path / "pages" / "foundation.md").is_file()
     assert read_marker(tmp_path / "pages")["command"] == "results"
+
+
+def test_a_killed_run_leaves_its_earlier_output_and_the_next_run_cleans_up(tmp_path, capsys):
+    """kill -9 of ``testbed run`` mid-work: the earlier output is intact, no process is left,
+    and the next run removes the killed one's partial folder and completes."""
+    out = tmp_path / "r"
+    assert _cli(["run", "rgbd-orbit", *ORBIT, "--out", str(out)], capsys)[0] == 0
+    before = _tree(out)
+    slow = ["--set", "camera.width=160", "--set", "camera.height=120", "--set",
+            "orbit.frames=400", "--force"]
+    proc = subprocess.Popen([sys.executable, "-m", "scenarios.cli", "run", "rgbd-orbit", *slow,
+                             "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        t0 = time.monotonic()
+        while not list(tmp_path.glob(".r.*.part")) and time.monotonic() - t0 < 120:
+            assert proc.poll() is None, "the run ended before it was killed"
+            time.sleep(0.05)
+        assert list(tmp_path.glob(".r.*.part")), "the run never started its partial folder"
+    finally:
+        os.killpg(proc.pid, 9)
+        proc.wait(timeout=30)
+    assert _tree(out) == before  # the earlier output, untouched
+    group = [p for p in Path("/proc").glob("[0-9]*") if _group_of(p) == proc.pid]
+    assert not group, "a process of the killed run is left"
+    assert _cli(["run", "rgbd-orbit", *ORBIT, "--out", str(out)], capsys)[0] == 0
+    assert not list(tmp_path.glob(".r.*")), "the killed run's partial folder or lock is left"
+    assert _tree(out)["metrics.json"] == before["metrics.json"]
+
+
+def _group_of(proc_dir: Path) -> int | None:
+    try:
+        return int((proc_dir / "stat").read_text().rsplit(")", 1)[1].split()[2])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def test_segment_train_writes_a_new_model_file_or_replaces_its_own_when_forced(tmp_path,
+                                                                               capsys):
+    from tests.scenarios.test_segment_command import folders as make_folders
+
+    pytest.importorskip("maxflow")
+    f = make_folders.__wrapped__(tmp_path)
+    train = ["segment", "train", "--images", str(f / "train"), "--masks", str(f / "train_m"),
+             "--neighbours", "0", "--out"]
+    notes = tmp_path / "notes.npz"
+    notes.write_bytes(b"mine")
+    for target, words in [(notes, "was not written by testbed segment train"),
+                          (f / "train", "is one of the inputs"), (f / "test", "is a folder"),
+                          (f / "train" / "m.npz", "lies in the input folder"),
+                          (f / "train" / "f0.png", "lies in the input folder")]:
+        before = _tree(tmp_path)
+        rc, err = _cli([*train, str(target)], capsys)
+        assert rc == 2 and words in err, err
+        assert _tree(tmp_path) == before
+    model = tmp_path / "m" / "model.npz"
+    assert _cli([*train, str(model)], capsys)[0] == 0
+    first = model.read_bytes()
+    rc, err = _cli([*train, str(model)], capsys)
+    assert rc == 2 and "--force" in err and model.read_bytes() == first
+    assert _cli([*train, str(model), "--seed", "5", "--force"], capsys)[0] == 0
+    assert model.read_bytes() != first
+    assert not [p.name for p in model.parent.iterdir() if p.name != "model.npz"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_out_is_refused_before_the_work(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        rc, err = _cli(["run", "rgbd-orbit", *ORBIT, "--out", str(ro / "r")], capsys)
+        assert rc == 2 and "not writable" in err
+        (tmp_path / "in").mkdir()
+        rc, err = _cli(["segment", "train", "--images", str(tmp_path / "in"), "--masks",
+                        str(tmp_path / "in"), "--out", str(ro / "m.npz")], capsys)
+        assert rc == 2 and "not writable" in err
+    finally:
+        ro.chmod(0o755)
+    assert not list(ro.iterdir())

@@ -70,6 +70,12 @@ def test_sweep_file_errors_name_the_key_before_anything_runs(tmp_path):
                                                    "labels": ["a"]}]))
     with pytest.raises(ConfigError, match="no such sweep file"):
         load_sweep(tmp_path / "missing.yaml")
+    for seeds, words in [({"start": 1, "count": -1}, "seeds: count: expected an integer >= 1, "
+                          "got -1"), ({"start": -2}, "seeds: start: expected an integer >= 0"),
+                         ([1, "x"], r"seeds\[1\]: expected an integer, got 'x'"),
+                         (5, r"seeds: expected SeedRange \| list\[int\], got 5")]:
+        with pytest.raises(ConfigError, match=words):
+            load_sweep(_sweep_file(tmp_path, seeds=seeds))
     bad = load_sweep(_sweep_file(tmp_path, grid={"flight.world.sceen": ["park"]}))
     with pytest.raises(ConfigError, match=r"pursuit-localization.*flight.world.sceen: unknown key"):
         expand(bad)
