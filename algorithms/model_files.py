@@ -13,6 +13,7 @@ import json
 import os
 import secrets
 import zipfile
+import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -55,8 +56,8 @@ def npz_model_format(path: str | os.PathLike[str]) -> str | None:
     try:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
-    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile,
-            AttributeError):
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, zlib.error,
+            NotImplementedError, RuntimeError, AttributeError):
         return None
     fmt = header.get("format") if isinstance(header, dict) else None
     return fmt if isinstance(fmt, str) else None
@@ -75,7 +76,8 @@ def load_npz_model(path: str | os.PathLike[str], names: Sequence[str], *, model_
             arrays = {k: z[k] for k in names}
     except FileNotFoundError:
         raise ValidationError(f"{path}: no such model file") from None
-    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, zlib.error,
+            NotImplementedError, RuntimeError) as exc:  # a damaged zip, or one of another kind
         raise ValidationError(f"{path}: not a {what} ({type(exc).__name__}: {exc})") from None
     if not isinstance(header, dict) or header.get("format") != model_format:
         got = header.get("format") if isinstance(header, dict) else None

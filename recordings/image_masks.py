@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from recordings.errors import RecordingFormatError
+from recordings.text import read_text_file
 
 __all__ = ["IMAGE_SUFFIXES", "LabeledImage", "MaskSource", "list_images", "read_image",
            "read_image_masks",
@@ -148,8 +149,8 @@ def _read_mask(path: Path, shape: tuple[int, int], color: Sequence[int] | None
 
 def _via_masks(path: Path) -> dict[str, list[dict]]:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
+        data = json.loads(read_text_file(path, "a VIA annotation file (JSON)"))
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise RecordingFormatError(f"{path}: not a VIA annotation file ({exc})") from None
     if isinstance(data, dict) and "_via_img_metadata" in data:
         data = data["_via_img_metadata"]
@@ -157,33 +158,64 @@ def _via_masks(path: Path) -> dict[str, list[dict]]:
         raise RecordingFormatError(f"{path}: expected a VIA JSON object of images")
     out: dict[str, list[dict]] = {}
     for key, entry in data.items():
-        if not isinstance(entry, dict) or "filename" not in entry:
-            raise RecordingFormatError(f"{path}: entry {key!r} has no 'filename'")
+        if not isinstance(entry, dict) or not isinstance(entry.get("filename"), str):
+            raise RecordingFormatError(f"{path}: entry {key!r} has no 'filename' (a string)")
         regions = entry.get("regions", [])
         if isinstance(regions, dict):  # VIA 1.x stores regions as an object
             regions = list(regions.values())
-        out[entry["filename"]] = [r.get("shape_attributes", {}) for r in regions]
+        if not isinstance(regions, list):
+            raise RecordingFormatError(f"{path}: entry {key!r}: 'regions' must be a list")
+        shapes = []
+        for i, r in enumerate(regions):
+            attrs = r.get("shape_attributes") if isinstance(r, dict) else None
+            if not isinstance(attrs, dict):
+                raise RecordingFormatError(f"{path}: entry {key!r}, region {i}: expected an "
+                                           "object with 'shape_attributes'")
+            shapes.append(attrs)
+        out[entry["filename"]] = shapes
     return out
+
+
+#: the largest pixel coordinate a VIA region may have (beyond it a file is damaged)
+_VIA_MAX_COORD = 1e6
+
+
+def _via_number(s: dict, key: str, where: str) -> float:
+    v = s[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not \
+            abs(v) <= _VIA_MAX_COORD:
+        raise RecordingFormatError(f"{where}: VIA {s.get('name')} region: {key} must be a "
+                                   f"number within +-{_VIA_MAX_COORD:g}, got {v!r}")
+    return float(v)
 
 
 def _draw_via(shapes: list[dict], shape: tuple[int, int], where: str) -> NDArray[np.bool_]:
     m = np.zeros(shape, np.uint8)
     for s in shapes:
         kind = s.get("name")
+
+        def num(key: str, s: dict = s) -> int:
+            return int(round(_via_number(s, key, where)))
         try:
             if kind in ("polygon", "polyline"):
-                pts = np.stack([s["all_points_x"], s["all_points_y"]], axis=1).astype(np.int32)
+                xs, ys = s["all_points_x"], s["all_points_y"]
+                if not isinstance(xs, list) or not isinstance(ys, list) or \
+                        len(xs) != len(ys) or not xs:
+                    raise RecordingFormatError(f"{where}: VIA {kind} region: all_points_x and "
+                                               "all_points_y must be lists of equal length")
+                pts = np.array([[round(_via_number({"name": kind, "x": x}, "x", where)),
+                                 round(_via_number({"name": kind, "y": y}, "y", where))]
+                                for x, y in zip(xs, ys)], np.int32)
                 cv2.fillPoly(m, [pts], 1)
             elif kind == "rect":
-                x, y, w, h = (int(round(s[k])) for k in ("x", "y", "width", "height"))
-                m[max(0, y):y + h, max(0, x):x + w] = 1
+                x, y, w, h = (num(k) for k in ("x", "y", "width", "height"))
+                m[max(0, y):max(0, y + h), max(0, x):max(0, x + w)] = 1
             elif kind == "circle":
-                cv2.circle(m, (int(round(s["cx"])), int(round(s["cy"]))), int(round(s["r"])),
-                           1, -1)
+                cv2.circle(m, (num("cx"), num("cy")), max(0, num("r")), 1, -1)
             elif kind == "ellipse":
-                cv2.ellipse(m, (int(round(s["cx"])), int(round(s["cy"]))),
-                            (int(round(s["rx"])), int(round(s["ry"]))),
-                            float(np.degrees(s.get("theta", 0.0))), 0, 360, 1, -1)
+                theta = _via_number(s, "theta", where) if "theta" in s else 0.0
+                cv2.ellipse(m, (num("cx"), num("cy")), (max(0, num("rx")), max(0, num("ry"))),
+                            float(np.degrees(theta)), 0, 360, 1, -1)
             else:
                 raise RecordingFormatError(f"{where}: unsupported VIA region shape {kind!r}")
         except KeyError as exc:

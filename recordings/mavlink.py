@@ -222,12 +222,15 @@ def read_mavlink_navdata(path: str | os.PathLike[str], *,
         raise RecordingFormatError(f"{path}: no such MAVLink log")
     time_source = coerce_enum("read_mavlink_navdata.time_source", time_source, TimeSource)
     os.environ.setdefault("MAVLINK20", "1")
-    conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega", robust_parsing=True)
     rows: dict[str, list[tuple]] = {"ATTITUDE": [], "LOCAL_POSITION_NED": [], "ALTITUDE": [],
                                     "GLOBAL_POSITION_INT": []}
     counts: dict[int, Counter] = {}
     bad = 0
+    conn = None
     try:
+        # pymavlink indexes a .tlog as it opens it: a truncated last message fails here
+        conn = mavutil.mavlink_connection(str(path), dialect="ardupilotmega",
+                                          robust_parsing=True)
         while True:
             msg = conn.recv_msg()
             if msg is None:
@@ -241,10 +244,11 @@ def read_mavlink_navdata(path: str | os.PathLike[str], *,
             if mtype in rows:
                 rows[mtype].append((src, float(msg._timestamp), msg))
     except Exception as exc:  # noqa: BLE001 - pymavlink raises assorted types on garbage
-        raise RecordingFormatError(f"{path}: not a readable MAVLink telemetry log "
-                                   f"({exc})") from None
+        raise RecordingFormatError(f"{path}: not a readable MAVLink telemetry log (damaged or "
+                                   f"truncated; pymavlink: {type(exc).__name__}: {exc})") from None
     finally:
-        conn.close()
+        if conn is not None:
+            conn.close()
     if not counts:
         raise RecordingFormatError(f"{path}: no MAVLink message could be parsed ({bad} bad "
                                    "packets); expected a .tlog (8-byte time stamp + packet)")

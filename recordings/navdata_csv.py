@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import enum
+import io
 import math
 import os
 from collections.abc import Sequence
@@ -31,6 +32,7 @@ from algorithms.errors import ValidationError
 from algorithms.types import NavdataSample
 from recordings.atomic import atomic_path
 from recordings.errors import RecordingFormatError
+from recordings.text import read_text_file
 
 __all__ = ["NAVDATA_COLUMNS", "InvalidRowPolicy", "NavdataCsv", "read_navdata_csv",
            "write_navdata_csv"]
@@ -104,10 +106,8 @@ def read_navdata_csv(path: str | os.PathLike[str], *,
     """
     path = Path(path)
     invalid = coerce_enum("read_navdata_csv.invalid", invalid, InvalidRowPolicy)
-    try:
-        fh = path.open(newline="", encoding="utf-8")
-    except FileNotFoundError:
-        raise RecordingFormatError(f"{path}: file not found") from None
+    fh = io.StringIO(read_text_file(path, f"a navdata CSV ({','.join(NAVDATA_COLUMNS)})"),
+                     newline="")
     samples: list[NavdataSample] = []
     dropped = 0
     with fh:

@@ -12,6 +12,7 @@ drone's body frame, x forward, y left, z up)::
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from collections.abc import Sequence
@@ -25,6 +26,7 @@ from algorithms.errors import ValidationError
 from algorithms.types import BoundingBox, Pose
 from recordings.atomic import atomic_path
 from recordings.errors import RecordingFormatError
+from recordings.text import read_text_file
 
 __all__ = ["TRUTH_COLUMNS", "TruthRow", "read_pursuit_truth", "write_pursuit_truth"]
 
@@ -73,10 +75,8 @@ def write_pursuit_truth(path: str | os.PathLike[str], rows: Sequence[TruthRow]) 
 def read_pursuit_truth(path: str | os.PathLike[str]) -> list[TruthRow]:
     """Read a truth file; errors name the line and column."""
     path = Path(path)
-    try:
-        fh = path.open(newline="", encoding="utf-8")
-    except FileNotFoundError:
-        raise RecordingFormatError(f"{path}: file not found") from None
+    fh = io.StringIO(read_text_file(path, f"a truth CSV ({','.join(TRUTH_COLUMNS)})"),
+                     newline="")
     rows: list[TruthRow] = []
     with fh:
         reader = csv.reader(fh)

@@ -37,6 +37,7 @@ from algorithms.timing import associate
 from algorithms.types import CameraIntrinsics, RGBDFrame, Trajectory
 from recordings.atomic import atomic_dir, atomic_path
 from recordings.errors import RecordingFormatError
+from recordings.text import read_text_file
 
 __all__ = [
     "DEFAULT_DEPTH_SCALE",
@@ -60,12 +61,7 @@ DEFAULT_MAX_DIFF_S = 0.02
 
 
 def _data_lines(path: Path) -> Iterator[tuple[int, list[str]]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RecordingFormatError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RecordingFormatError(f"{path}: cannot be read as text ({exc})") from None
+    text = read_text_file(path, "a TUM text file (one record per line, '#' comments)")
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
         if not s or s.startswith("#"):

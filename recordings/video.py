@@ -17,6 +17,7 @@ Decided behaviour on bad input:
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from collections.abc import Iterable, Iterator
@@ -29,6 +30,7 @@ from numpy.typing import NDArray
 from algorithms.types import ImageFrame
 from recordings.atomic import atomic_path
 from recordings.errors import RecordingFormatError
+from recordings.text import read_text_file
 
 __all__ = ["VideoReader", "VideoWriter", "read_timestamps", "timestamps_path"]
 
@@ -42,7 +44,7 @@ def timestamps_path(video: str | os.PathLike[str]) -> Path:
 def read_timestamps(path: str | os.PathLike[str]) -> NDArray[np.float64]:
     """Read a ``frame,t_s`` sidecar; frame indices must run 0, 1, 2, ... and times increase."""
     path = Path(path)
-    with path.open(newline="", encoding="utf-8") as fh:
+    with io.StringIO(read_text_file(path, "a frame,t_s time stamp file"), newline="") as fh:
         reader = csv.reader(fh)
         header = next(reader, None)
         if header != ["frame", "t_s"]:

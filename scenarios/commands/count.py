@@ -29,6 +29,7 @@ import cv2
 from recordings.atomic import atomic_dir, write_text_atomic
 from recordings.errors import RecordingFormatError
 from recordings.image_masks import image_files, read_image
+from recordings.text import read_text_file
 from scenarios.config import ConfigError
 from scenarios.outputs import output_folder
 
@@ -83,7 +84,10 @@ def load_models(folder: str | Path) -> dict:
             raise RecordingFormatError(f"{folder}: not a counting model folder ({name} missing; "
                                        f"expected {', '.join(need)})")
     try:
-        meta = json.loads((folder / "method_c.json").read_text())
+        meta = json.loads(read_text_file(folder / "method_c.json", "method C's parameters "
+                                         "(JSON)"))
+        if not isinstance(meta, dict):
+            raise ValueError(f"expected a JSON object, got {type(meta).__name__}")
         if meta.get("version") != MODEL_VERSION:
             raise ValueError(f"version {meta.get('version')!r}, expected {MODEL_VERSION}")
         params = MethodCParams(**meta["method_c"])
@@ -92,7 +96,7 @@ def load_models(folder: str | Path) -> dict:
         extra = {k: MethodAParams(**{n: tuple(v) if isinstance(v, list) else v
                                      for n, v in meta[k].items()})
                  for k in ("method_a", "method_a_d") if k in meta}
-    except (ValueError, KeyError, TypeError) as exc:
+    except (ValueError, KeyError, TypeError, AttributeError, RecursionError) as exc:
         raise RecordingFormatError(f"{folder / 'method_c.json'}: not a method C parameter file "
                                    f"({exc})") from None
     return {"B": MethodB.load(folder / "method_b.npz"),

@@ -33,6 +33,7 @@ from algorithms.tracking.evaluation import otb_scores
 from algorithms.types import BoundingBox, CameraIntrinsics, ImageFrame
 from recordings.atomic import write_text_atomic
 from recordings.errors import RecordingFormatError
+from recordings.text import read_text_file
 from scenarios.config import ConfigError
 from scenarios.outputs import output_folder
 
@@ -70,7 +71,8 @@ def read_sequence(source: str | Path, fps: float
         gt_path = src / "groundtruth_rect.txt"
         if gt_path.exists():
             gt = []
-            for lineno, line in enumerate(gt_path.read_text().splitlines(), start=1):
+            text = read_text_file(gt_path, "OTB ground truth (one x,y,w,h line per image)")
+            for lineno, line in enumerate(text.splitlines(), start=1):
                 if not line.strip():
                     continue
                 try:
@@ -114,7 +116,8 @@ def _camera_txt(source: Path) -> CameraIntrinsics | None:
     path = (source.parent if source.is_file() else source) / "camera.txt"
     if not path.exists():
         return None
-    rows = [ln.split() for ln in path.read_text().splitlines() if ln.strip() and
+    text = read_text_file(path, "camera.txt ('fx fy cx cy width height [k1 k2 p1 p2]')")
+    rows = [ln.split() for ln in text.splitlines() if ln.strip() and
             not ln.startswith("#")]
     try:
         v = rows[0]
