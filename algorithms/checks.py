@@ -13,9 +13,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from algorithms.errors import ValidationError
 
-__all__ = ["BYTE", "IMAGE_SIDE", "NON_NEGATIVE", "NON_NEGATIVE_INT", "POSITIVE", "POSITIVE_INT",
-           "UNIT", "Interval", "check_array", "check_number", "check_rgb", "coerce_enum",
-           "validated"]
+__all__ = ["BYTE", "BYTE_INT", "IMAGE_SIDE", "NON_NEGATIVE", "NON_NEGATIVE_INT", "POSITIVE",
+           "POSITIVE_INT", "UNIT", "Interval", "check_array", "check_number", "check_rgb",
+           "coerce_enum", "validated"]
 
 _E = TypeVar("_E", bound=enum.Enum)
 _C = TypeVar("_C", bound=type)
@@ -185,6 +185,8 @@ UNIT = Interval(0.0, 1.0)
 POSITIVE_INT = Interval(1, integer=True)
 NON_NEGATIVE_INT = Interval(0, integer=True)
 BYTE = Interval(0, 255)
+#: a whole 8-bit level (thresholds on uint8 images)
+BYTE_INT = Interval(0, 255, integer=True)
 #: the side of an image in pixels (a larger frame is a typo, not a camera)
 IMAGE_SIDE = Interval(1, 8192, integer=True)
 #: any finite number (what every numeric field without a rule must be)

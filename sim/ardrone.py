@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from algorithms.checks import NON_NEGATIVE, POSITIVE, Interval, validated
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
 
@@ -50,6 +51,11 @@ class ArDroneEffects:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(mass_kg=POSITIVE, control_vz_max_mps=POSITIVE, control_yaw_rad_s=POSITIVE,
+           tau_tilt_s=POSITIVE, tau_yaw_rate_s=POSITIVE, tau_vz_s=POSITIVE,
+           drag_per_s=NON_NEGATIVE, rate_gain_per_s=POSITIVE,
+           hover_velocity_gain_rad_per_mps=NON_NEGATIVE,
+           max_tilt_rad=Interval(0.0, 1.5, low_open=True), hull_half_size_m=POSITIVE)
 class ArDroneParams:
     """Vehicle and firmware parameters.
 

@@ -36,12 +36,14 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import validated
 from sim.errors import SceneError
 
 __all__ = ["DepthNoiseParams", "carmine_depth_noise", "disparity_levels"]
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated()
 class DepthNoiseParams:
     """Parameters of :func:`carmine_depth_noise`.
 

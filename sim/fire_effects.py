@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import BYTE, NON_NEGATIVE, POSITIVE, UNIT, validated
 from sim.errors import SceneError
 
 __all__ = ["FlameEffect", "FlameParams", "SmokeEffect", "SmokeParams", "composite"]
@@ -37,6 +38,8 @@ SMOKE_TRUTH_ALPHA = 0.15
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(full_height_px=POSITIVE, full_width_px=POSITIVE, ignition_s=NON_NEGATIVE,
+           growth_s=POSITIVE, opacity=UNIT, glow=NON_NEGATIVE)
 class FlameParams:
     """One flame, in image pixels and seconds.
 
@@ -78,6 +81,8 @@ class FlameParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(start_s=NON_NEGATIVE, rise_px_s=NON_NEGATIVE, spread_px_s=NON_NEGATIVE,
+           puffs_per_s=POSITIVE, lifetime_s=POSITIVE, max_opacity=UNIT, color=BYTE)
 class SmokeParams:
     """One smoke source.
 

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from algorithms.checks import POSITIVE, Interval, validated
 from sim.errors import SceneError
 from sim.scene import SceneBuilder
 
@@ -44,6 +45,9 @@ class Clothing:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(height_m=Interval(0.3, 2.5), width_m=POSITIVE, stride_m=POSITIVE,
+           hip_amplitude_rad=Interval(0.0, 1.5), knee_amplitude_rad=Interval(0.0, 2.5),
+           shoulder_amplitude_rad=Interval(0.0, 3.0))
 class PersonParams:
     """Body dimensions and gait.
 

@@ -58,7 +58,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import find_objects
 
-from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE_INT, POSITIVE, Interval, validated
+from algorithms.checks import (
+    BYTE,
+    IMAGE_SIDE,
+    NON_NEGATIVE,
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    Interval,
+    validated,
+)
 from algorithms.types import Ellipsoid, Pose
 from sim.errors import SceneError
 from sim.mango_tree import FruitInfo, MangoTreeParams, add_mango_tree
@@ -105,9 +113,15 @@ _TREE_KEY = 16
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(width=IMAGE_SIDE, height=IMAGE_SIDE, hfov_deg=Interval(0.0, 180.0,
-           low_open=True, high_open=True), camera_distance_m=POSITIVE,
-           lamps=NON_NEGATIVE_INT)
+@validated(width=IMAGE_SIDE, height=IMAGE_SIDE,
+           hfov_deg=Interval(0.0, 180.0,
+           low_open=True, high_open=True),
+           camera_distance_m=POSITIVE, lamps=NON_NEGATIVE_INT, camera_height_m=POSITIVE,
+           lamp_frame_m=NON_NEGATIVE, lamp_cutoff_deg=Interval(0.0, 180.0),
+           lamp_exponent=NON_NEGATIVE, lamp_diffuse=NON_NEGATIVE, lamp_attenuation=NON_NEGATIVE,
+           night_exposure_jitter_stops=NON_NEGATIVE, image_exposure_jitter_stops=NON_NEGATIVE,
+           lamp_aim_jitter_deg=NON_NEGATIVE, position_jitter_m=NON_NEGATIVE,
+           min_visible_px_native=NON_NEGATIVE, min_mean_luma=BYTE)
 class MangoImagingParams:
     """The night imaging rig and the counting rule (dissertation 5.2.1, 5.2.3).
 

@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from algorithms.checks import NON_NEGATIVE, POSITIVE, validated
 from algorithms.colour import delta_e76
 from algorithms.types import Ellipsoid
 from sim.errors import SceneError
@@ -96,6 +97,8 @@ FRUIT_GROUP = 1
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(spacing_m=POSITIVE, fruit_tilt_deg=NON_NEGATIVE, fruit_colour_jitter=NON_NEGATIVE,
+           sign_size_m=POSITIVE, sign_height_m=NON_NEGATIVE)
 class MangoTreeParams:
     """Ranges of one tree's geometry and colour; each value is drawn uniformly from its range.
 

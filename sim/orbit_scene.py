@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from algorithms.checks import POSITIVE, validated
 from algorithms.types import Pose
 from sim.errors import SceneError
 from sim.scene import Scene, SceneBuilder
@@ -32,6 +33,7 @@ _GEOM_TYPE = {
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(spread_m=POSITIVE, floor_half_size_m=POSITIVE)
 class OrbitSceneParams:
     """Ranges of the table-top scene.
 

@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from algorithms.checks import coerce_enum
+from algorithms.checks import NON_NEGATIVE, POSITIVE, Interval, coerce_enum, validated
 from algorithms.colour import delta_e76
 from algorithms.types import Ellipsoid
 from sim.errors import SceneError
@@ -95,6 +95,11 @@ class PlantStage(enum.StrEnum):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(elevation_outer_deg=Interval(-90.0, 90.0), elevation_inner_deg=Interval(-90.0, 90.0),
+           curvature_outer=NON_NEGATIVE, curvature_inner=NON_NEGATIVE, leaf_trough=NON_NEGATIVE,
+           leaf_thickness_m=POSITIVE, plant_colour_jitter=NON_NEGATIVE,
+           leaf_colour_jitter=NON_NEGATIVE, fruit_tilt_deg=NON_NEGATIVE,
+           fruit_colour_jitter=NON_NEGATIVE, peduncle_radius_m=POSITIVE)
 class PineappleParams:
     """Ranges of one plant's geometry and colour; each value is drawn uniformly from its range.
 

@@ -47,6 +47,9 @@ def check_rate(name: str, rate_hz: float, base_hz: float) -> int:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(velocity_noise_floor_mps=NON_NEGATIVE, velocity_noise_correlation_s=NON_NEGATIVE,
+           velocity_bias_walk_mps_per_sqrt_s=NON_NEGATIVE, yaw_drift_rad_per_sqrt_s=NON_NEGATIVE,
+           attitude_noise_rad=NON_NEGATIVE, altitude_noise_m=NON_NEGATIVE, rate_hz=POSITIVE)
 class NavdataNoiseParams:
     """Noise of the AR.Drone's navdata (Parrot documents none; these are a model).
 

@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import BYTE, NON_NEGATIVE, validated
 from algorithms.counting import CountResult, check_mask, check_rgb, check_scale
 from algorithms.counting.blobs import (
     disk,
@@ -45,6 +46,8 @@ __all__ = ["MethodAParams", "count_method_a", "method_a_mask"]
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(variance_max=NON_NEGATIVE, mean_max=BYTE, hessian_max=NON_NEGATIVE, trunk_cb_min=BYTE,
+           foliage_cr_min=BYTE, dark_y_min=BYTE, opening_radius_px=NON_NEGATIVE)
 class MethodAParams:
     """Method A's filters (5.2.4 "Approach A"). Lengths are native pixels (4752 px width).
 

@@ -18,15 +18,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import (
-    BYTE,
-    NON_NEGATIVE,
-    POSITIVE_INT,
-    UNIT,
-    Interval,
-    check_rgb,
-    validated,
-)
+from algorithms.checks import BYTE, NON_NEGATIVE, POSITIVE_INT, UNIT, Interval, check_rgb, validated
 from algorithms.cvtypes import u8
 from algorithms.types import BoundingBox
 
@@ -174,7 +166,7 @@ class FlowRateParams:
 
 @dataclass(frozen=True, kw_only=True)
 @validated(max_color_change=NON_NEGATIVE, omega_threshold=NON_NEGATIVE,
-           window_frames=POSITIVE_INT)
+           window_frames=POSITIVE_INT, min_area_px=NON_NEGATIVE)
 class SmokeTurbulenceParams:
     """Smoke colour change and turbulence (2.2.7).
 

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import NON_NEGATIVE, POSITIVE, validated
 from algorithms.errors import ValidationError
 from algorithms.geometry import matrix_from_euler_zyx
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
@@ -57,6 +58,8 @@ _EYE = np.eye(N_STATE)
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(box_noise_lambda=NON_NEGATIVE, reset_sigma=POSITIVE, target_height_m=POSITIVE,
+           target_width_m=POSITIVE)
 class JointEkfParams:
     """Free parameters and constants of the filters.
 

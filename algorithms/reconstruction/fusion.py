@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import coerce_enum
+from algorithms.checks import NON_NEGATIVE, coerce_enum, validated
 from algorithms.errors import ValidationError
 from algorithms.optional import require
 from algorithms.types import CameraIntrinsics
@@ -65,6 +65,7 @@ class FusionWeighting(enum.StrEnum):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(mesh_weight_threshold=NON_NEGATIVE)
 class FusionParams:
     """Parameters of :class:`TsdfVolume`.
 

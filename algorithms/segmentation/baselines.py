@@ -19,6 +19,15 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import (
+    NON_NEGATIVE,
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    POSITIVE_INT,
+    UNIT,
+    Interval,
+    validated,
+)
 from algorithms.colour import opencv_lab_from_rgb
 from algorithms.errors import ValidationError
 
@@ -26,6 +35,7 @@ __all__ = ["ColorBackprojection", "ColorParams", "SparseKeypointParams", "Sparse
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(bins=Interval(2, 256, integer=True), threshold=UNIT)
 class ColorParams:
     """Colour back-projection: ``bins`` per CIELAB axis, posterior ``threshold``."""
 
@@ -71,6 +81,9 @@ class ColorBackprojection:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(max_corners=POSITIVE_INT, quality=Interval(0.0, 1.0, low_open=True),
+           min_distance_px=NON_NEGATIVE, descriptor_size_px=POSITIVE,
+           disk_radius_px=NON_NEGATIVE_INT, close_px=NON_NEGATIVE_INT, per_image=POSITIVE_INT)
 class SparseKeypointParams:
     """Sparse-keypoint baseline.
 

@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from algorithms.checks import check_rgb, coerce_enum
+from algorithms.checks import NON_NEGATIVE, UNIT, Interval, check_rgb, coerce_enum, validated
 from algorithms.errors import ValidationError
 from algorithms.model_files import load_npz_model, save_npz_model
 from algorithms.segmentation.dsift import DenseSiftParams, dense_sift, grid_centres
@@ -58,6 +58,7 @@ class SvmKernel(enum.StrEnum):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(threshold=UNIT)
 class SvmParams:
     """The superpixel classifier (4.2.3).
 
@@ -89,6 +90,8 @@ class SvmParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(weight_grid=NON_NEGATIVE,
+           min_probability=Interval(0.0, 0.5, low_open=True, high_open=True))
 class CrfParams:
     """The CRF over the superpixel graph (Fulkerson et al. 2009).
 

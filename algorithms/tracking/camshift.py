@@ -29,6 +29,16 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.checks import (
+    BYTE_INT,
+    NON_NEGATIVE,
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    POSITIVE_INT,
+    UNIT,
+    Interval,
+    validated,
+)
 from algorithms.cvtypes import f32, u8
 from algorithms.errors import ValidationError
 from algorithms.types import BoundingBox
@@ -53,6 +63,16 @@ class Phase(enum.Enum):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(hue_bins=Interval(1, 180, integer=True), sat_bins=Interval(1, 256, integer=True),
+           min_value=BYTE_INT, min_saturation=BYTE_INT, background_margin=NON_NEGATIVE,
+           backprojection_gain=POSITIVE, backprojection_blur_px=NON_NEGATIVE_INT,
+           camshift_iterations=POSITIVE_INT, threshold_k=NON_NEGATIVE, threshold_floor=UNIT,
+           threshold_ceiling=UNIT, warmup_frames=NON_NEGATIVE_INT,
+           backprojection_threshold=BYTE_INT, min_candidate_area_px=NON_NEGATIVE_INT,
+           size_weight=NON_NEGATIVE, confirm_frames=POSITIVE_INT,
+           max_box_growth=Interval(1.0), refine_margin=NON_NEGATIVE,
+           refine_margin_vertical=NON_NEGATIVE, refine_level=BYTE_INT, refine_min_fill=UNIT,
+           confirm_tolerance=Interval(1.0), redetection_threshold=UNIT)
 class CamshiftParams:
     """Parameters of the tracker (dissertation 3.2.2; Basit, Dailey et al. 2014).
 
@@ -129,6 +149,12 @@ class CamshiftParams:
     refine_min_fill: float = 0.1
     confirm_tolerance: float = 1.1
     redetection_threshold: float = 0.65
+
+    def __post_init__(self) -> None:
+        if self.threshold_floor > self.threshold_ceiling:
+            raise ValidationError(f"CamshiftParams.threshold_floor ({self.threshold_floor:g}) "
+                                  f"must not exceed threshold_ceiling "
+                                  f"({self.threshold_ceiling:g})")
 
 
 @dataclass(frozen=True)

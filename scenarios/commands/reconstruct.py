@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import coerce_enum
+from algorithms.checks import NON_NEGATIVE, coerce_enum, validated
 from algorithms.errors import EstimationFailure, ValidationError
 from algorithms.reconstruction.cleanup import choose_k_bic, kmeans_cleanup
 from algorithms.reconstruction.ellipsoid import (
@@ -71,6 +71,7 @@ class FruitCleanup(enum.StrEnum):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(keyframe_min_baseline_m=NON_NEGATIVE)
 class ReconstructConfig:
     """Configuration of :func:`reconstruct`.
 

@@ -45,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
+from algorithms.checks import NON_NEGATIVE, POSITIVE, POSITIVE_INT, UNIT, Interval, validated
 from algorithms.reconstruction.ellipsoid import EllipsoidFit, fit_direct, fit_msac
 from algorithms.results import FitFailure
 from algorithms.types import Ellipsoid
@@ -68,6 +69,10 @@ DEFAULT_METHODS: dict[str, Method] = {"direct": _direct, "msac": _msac}
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(semi_axes_m=POSITIVE, distance_m=POSITIVE, points=Interval(10, integer=True),
+           noise_m=NON_NEGATIVE, outlier_fractions=Interval(0.0, 1.0, high_open=True),
+           visible_fractions=Interval(0.0, 1.0, low_open=True), leaf_share=UNIT,
+           box_margin_m=NON_NEGATIVE, leaf_size_m=POSITIVE, leaf_gap_m=NON_NEGATIVE)
 class RobustnessParams:
     """The synthetic fruit clouds of the benchmark.
 
@@ -362,6 +367,7 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(seeds=POSITIVE_INT, outlier_bar_fraction=UNIT)
 class EllipsoidRobustnessConfig:
     """Configuration of the ``ellipsoid_robustness`` runner.
 

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from algorithms.checks import POSITIVE_INT, validated
+from algorithms.checks import NON_NEGATIVE, POSITIVE_INT, validated
 from algorithms.segmentation.dense import SegmentationParams
 from algorithms.types import Trajectory
 from recordings.atomic import write_text_atomic
@@ -93,7 +93,7 @@ class MockReconstruction:
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(frames=POSITIVE_INT)
+@validated(frames=POSITIVE_INT, depth_bands_m=NON_NEGATIVE)
 class FieldMockConfig:
     """Configuration of the ``field_mock`` runner.
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from algorithms.checks import UNIT, validated
 from algorithms.segmentation.baselines import ColorBackprojection, SparseKeypoints
 from algorithms.segmentation.dense import DenseSegmenter, SegmentationParams, image_features
 from algorithms.segmentation.metrics import SegmentationScores, score_frames
@@ -53,6 +54,7 @@ TABLE_4_1 = {"pixel_accuracy": 0.97657, "hit_rate": 0.9667, "false_alarm_rate": 
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(min_fruit_fraction=UNIT)
 class FieldSegmentationConfig:
     """Configuration of the ``field_segmentation`` runner.
 

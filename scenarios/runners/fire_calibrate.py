@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import yaml
 
-from algorithms.checks import POSITIVE, validated
+from algorithms.checks import BYTE, NON_NEGATIVE, POSITIVE, validated
 from algorithms.fire.quickblaze import QuickBlaze, QuickBlazeParams
 from scenarios.config import to_dict
 from scenarios.runner import RunContext, RunOutcome
@@ -27,7 +27,8 @@ __all__ = ["FireCalibrationConfig", "run"]
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(duration_s=POSITIVE, fps=POSITIVE)
+@validated(duration_s=POSITIVE, fps=POSITIVE, flow_growth_threshold=NON_NEGATIVE,
+           smoke_threshold=BYTE, omega_threshold=NON_NEGATIVE)
 class FireCalibrationConfig:
     """Grid of the search (each list is one parameter's candidate values)."""
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from algorithms.checks import NON_NEGATIVE, POSITIVE, UNIT, validated
 from algorithms.counting.method_a import MethodAParams
 from algorithms.counting.method_b import MethodBParams
 from algorithms.counting.method_c import MethodCParams
@@ -38,6 +39,7 @@ def _segmentation() -> SegmentationParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(match_distance_px=POSITIVE, bar_count_range=NON_NEGATIVE, bar_f1=UNIT)
 class MangoCountingConfig:
     """Configuration of the ``mango_counting`` runner.
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from algorithms.checks import NON_NEGATIVE_INT, validated
 from algorithms.tracking.camshift import CamshiftParams
 from algorithms.types import navdata_array
 from recordings.mavlink import DEFAULT_START_UNIX_S, read_mavlink_navdata
@@ -83,6 +84,7 @@ class FlightConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(sample_frames=NON_NEGATIVE_INT)
 class PursuitConfig:
     """Configuration of the ``pursuit`` runner.
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE_INT, validated
 from algorithms.localization.joint_ekf import JointEkfParams
 from algorithms.localization.replay import METHODS, replay, rmse
 from scenarios.runner import RunContext, RunOutcome, save_figure
@@ -76,6 +77,8 @@ def _score(flight: dict, joint: JointEkfParams, sensor: JointEkfParams,
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(training_seeds=NON_NEGATIVE_INT, noise_levels=NON_NEGATIVE,
+           max_iterations=POSITIVE_INT)
 class FitConfig:
     """Configuration of the ``pursuit_fit`` runner.
 
@@ -253,6 +256,7 @@ def localization_run(config: LocalizationConfig, ctx: RunContext) -> RunOutcome:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(noise_levels=NON_NEGATIVE, seeds=POSITIVE_INT)
 class Experiment1Config:
     """Configuration of the ``pursuit_experiment1`` runner (Fig. 3.7).
 

@@ -16,7 +16,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import IMAGE_SIDE, POSITIVE, POSITIVE_INT, Interval, validated
+from algorithms.checks import (
+    IMAGE_SIDE,
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    POSITIVE_INT,
+    Interval,
+    validated,
+)
 from algorithms.types import Pose, RGBDFrame, Trajectory
 from recordings.tum import DEFAULT_DEPTH_SCALE, TumRgbdSequence, write_tum_rgbd
 from scenarios.config import ConfigError
@@ -50,6 +57,7 @@ class OrbitConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(objects=NON_NEGATIVE_INT, spread_m=POSITIVE)
 class SceneConfig:
     """The table-top scene (see :class:`sim.orbit_scene.OrbitSceneParams`)."""
 
@@ -58,6 +66,8 @@ class SceneConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(pose_translation_tol_m=POSITIVE, pose_rotation_tol_deg=POSITIVE,
+           reprojection_median_tol_m=POSITIVE)
 class ChecksConfig:
     """Tolerances of the scenario's pass/fail checks."""
 
@@ -67,6 +77,7 @@ class ChecksConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(depth_scale=POSITIVE)
 class RgbdOrbitConfig:
     """Configuration of the ``rgbd_orbit`` runner."""
 

@@ -42,6 +42,7 @@ def _check_range(name: str, value: tuple[float, float], low: float = 0.0) -> Non
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(bed_size_m=POSITIVE, fruit_separation_m=NON_NEGATIVE)
 class FieldParams:
     """A pineapple field; each visual property is drawn from its range with the world's seed.
 
@@ -166,10 +167,12 @@ class FieldParams:
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(width=IMAGE_SIDE, height=IMAGE_SIDE, fps=POSITIVE, hfov_deg=Interval(0.0,
-           180.0, low_open=True, high_open=True), speed_mps=POSITIVE,
-           shake_m=NON_NEGATIVE, shake_deg=NON_NEGATIVE, jitter_m=NON_NEGATIVE,
-           jitter_deg=NON_NEGATIVE)
+@validated(width=IMAGE_SIDE, height=IMAGE_SIDE, fps=POSITIVE,
+           hfov_deg=Interval(0.0,
+           180.0, low_open=True, high_open=True),
+           speed_mps=POSITIVE, shake_m=NON_NEGATIVE, shake_deg=NON_NEGATIVE,
+           jitter_m=NON_NEGATIVE, jitter_deg=NON_NEGATIVE, elevation_deg=Interval(-90.0, 90.0),
+           sweep_deg=Interval(0.0, 360.0))
 class FieldCameraParams:
     """A camera filming the field: image, rate, and how it moves.
 

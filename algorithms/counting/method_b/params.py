@@ -10,12 +10,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from algorithms.checks import NON_NEGATIVE, POSITIVE, validated
 from algorithms.errors import ValidationError
 
 __all__ = ["MethodBParams"]
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(extension_px=NON_NEGATIVE, opening_radius_px=NON_NEGATIVE,
+           concavity_depth_px=NON_NEGATIVE, d_min_px=NON_NEGATIVE, l_int_px=POSITIVE)
 class MethodBParams:
     """Method B's parameters. Lengths are native pixels (4752 px width), scaled at run time.
 
