@@ -26,12 +26,23 @@ from numpy.typing import NDArray
 from recordings.errors import RecordingFormatError
 from recordings.text import read_text_file
 
-__all__ = ["IMAGE_SUFFIXES", "LabeledImage", "MaskSource", "list_images", "read_image",
-           "read_image_masks",
-           "image_files", "read_mask_for", "write_mask_png"]
+__all__ = ["IMAGE_SUFFIXES", "LabeledImage", "MaskSource", "SkippedImage", "image_files",
+           "list_images", "read_image", "read_image_masks", "read_mask_for", "write_mask_png"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 _MASK_SUFFIXES = ("", "_mask", "_L", "-mask", "_gt")
+
+
+@dataclass(frozen=True)
+class SkippedImage:
+    """An image a command skipped (``--skip-bad``) and why."""
+
+    path: Path
+    reason: str
+
+    def as_dict(self) -> dict[str, str]:
+        """The JSON form written into a command's summary."""
+        return {"image": str(self.path), "reason": self.reason}
 
 
 @dataclass(frozen=True, eq=False)
@@ -259,18 +270,27 @@ class MaskSource:
 
 
 def read_image_masks(images: str | os.PathLike[str], masks: str | os.PathLike[str], *,
-                     color: Sequence[int] | None = None,
-                     colour_images: bool = False) -> Iterator[LabeledImage]:
+                     color: Sequence[int] | None = None, colour_images: bool = False,
+                     skipped: list[SkippedImage] | None = None) -> Iterator[LabeledImage]:
     """Yield each image of ``images`` with its mask from ``masks`` (folder or VIA JSON).
 
     ``color`` picks the mask colour that marks the foreground; ``colour_images`` refuses
-    greyscale images (:func:`read_image`).
+    greyscale images (:func:`read_image`). A bad image or mask raises
+    :class:`RecordingFormatError` naming the file, unless a ``skipped`` list is given: then it
+    is appended there (file and reason) and the next image follows.
     """
     files = list_images(images)
     source = MaskSource(masks, color=color)
     for f in files:
-        rgb = read_image(f, colour=colour_images)
-        yield LabeledImage(f.stem, rgb, source.mask(f, rgb.shape[:2]), f)
+        try:
+            rgb = read_image(f, colour=colour_images)
+            mask = source.mask(f, rgb.shape[:2])
+        except RecordingFormatError as exc:
+            if skipped is None:
+                raise
+            skipped.append(SkippedImage(f, str(exc)))
+            continue
+        yield LabeledImage(f.stem, rgb, mask, f)
 
 
 def read_mask_for(masks: str | os.PathLike[str], stem: str, shape: tuple[int, int], *,

@@ -287,21 +287,25 @@ def _cmd_segment(args: argparse.Namespace) -> int:
     try:
         if args.segment_command == "train":
             r = train_files(args.images, args.masks, args.out, config, force=args.force,
-                            progress=progress)
+                            skip_bad=args.skip_bad, progress=progress)
             close()
+            _warn_skipped(r.skipped, "this line")
             t = r.training
-            print(f"segment train: {r.images} images, {r.histograms} training histograms, C "
+            print(f"segment train: {r.images} images{_skipped_words(r.skipped)}, "
+                  f"{r.histograms} training histograms, C "
                   f"{t['svm_c']:g}, CRF weight {t['crf_weight']:g}, {r.train_s:.0f} s; model: "
                   f"{r.model}")
         else:
             p = predict_files(args.model, args.images, args.out, masks=args.masks,
-                              max_side=args.max_side, progress=progress)
+                              max_side=args.max_side, skip_bad=args.skip_bad,
+                              progress=progress)
             close()
+            _warn_skipped(p.skipped, f"{args.out}/summary.json")
             score = p.scores
             extra = (f"; pixel accuracy {100 * score['pixel_accuracy']:.2f} %, hits "
                      f"{100 * score['hit_rate']:.1f} %, false alarms "
                      f"{100 * score['false_alarm_rate']:.3f} %" if score else "")
-            print(f"segment predict: {len(p.images)} images, "
+            print(f"segment predict: {len(p.images)} images{_skipped_words(p.skipped)}, "
                   f"{p.median_seconds_per_image:.2f} s each{extra}; results in {args.out}")
     finally:
         close()
@@ -332,6 +336,16 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warn_skipped(skipped: Sequence[Any], listed_in: str) -> None:
+    """One warning line per image that ``--skip-bad`` left out."""
+    for s in skipped:
+        print(f"testbed: warning: skipped {s.reason} (listed in {listed_in})", file=sys.stderr)
+
+
+def _skipped_words(skipped: Sequence[Any]) -> str:
+    return f" ({len(skipped)} skipped as unreadable)" if skipped else ""
+
+
 def _cmd_count(args: argparse.Namespace) -> int:
     from scenarios.commands.count import count_files
 
@@ -341,11 +355,13 @@ def _cmd_count(args: argparse.Namespace) -> int:
     out = args.out or "runs/count"
     progress, close = _progress_bar()
     try:
-        r = count_files(args.images, out, config, model=args.model, progress=progress)
+        r = count_files(args.images, out, config, model=args.model, skip_bad=args.skip_bad,
+                        progress=progress)
     finally:
         close()
-    print(f"count: method {r.method}, {len(r.images)} images, {r.total} fruit; counts.csv in "
-          f"{out}")
+    _warn_skipped(r.skipped, f"{out}/counts.json")
+    print(f"count: method {r.method}, {len(r.images)} images{_skipped_words(r.skipped)}, "
+          f"{r.total} fruit; counts.csv in {out}")
     return 0
 
 
@@ -488,6 +504,8 @@ def build_parser() -> argparse.ArgumentParser:
         _Option("--method", "method", "A, B, C or D (required)"),
         _Option("--scale", "scale", "image width / 4752 (null: from each image's width)")])
     s.add_argument("--out", help="output folder (default runs/count)")
+    s.add_argument("--skip-bad", action="store_true", help="leave out (and list) images that "
+                   "cannot be read, instead of stopping")
     s.set_defaults(func=_cmd_count)
     s = sub.add_parser("segment", help="dense fruit segmentation on image files (chapter 4)")
     seg = s.add_subparsers(dest="segment_command", required=True)
@@ -498,6 +516,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", required=True, help="model file to write (.npz): absent, or an "
                    "earlier model replaced with --force")
     t.add_argument("--force", action="store_true", help="replace an earlier model at --out")
+    t.add_argument("--skip-bad", action="store_true", help="leave out (and list) images that "
+                   "cannot be read, instead of stopping")
     _add_config_options(t, "scenarios.commands.segment:SegmentTrainConfig", [
         _Option("--seed", "seed", "seed of the dictionary and the SVM's sampling"),
         _Option("--neighbours", "segmentation.neighbours", "N: superpixels within N hops join "
@@ -512,6 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", required=True, help="output folder")
     t.add_argument("--masks", help="truth masks (folder or VIA JSON) to score against")
     t.add_argument("--max-side", type=int, help="downscale as in training")
+    t.add_argument("--skip-bad", action="store_true", help="leave out (and list) images that "
+                   "cannot be read, instead of stopping")
     t.set_defaults(func=_cmd_segment)
     s = sub.add_parser("sweep", help="run a sweep: scenarios x overrides x seeds")
     s.add_argument("sweep", help="sweep name (testbed list) or sweep YAML file")

@@ -20,7 +20,7 @@ import json
 import math
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,7 +28,7 @@ import cv2
 
 from recordings.atomic import atomic_dir, write_text_atomic
 from recordings.errors import RecordingFormatError
-from recordings.image_masks import image_files, read_image
+from recordings.image_masks import SkippedImage, image_files, read_image
 from recordings.text import read_text_file
 from scenarios.config import ConfigError
 from scenarios.outputs import output_folder
@@ -177,11 +177,14 @@ class CountResult:
     images : list of dict
         Per image: ``image``, ``count`` and the detections' ``centres_xy``.
     out_dir : Path
+    skipped : list of SkippedImage
+        Images left out by ``skip_bad`` (listed in ``counts.json`` when there are any).
     """
 
     method: CountMethod
     images: list[dict[str, Any]]
     out_dir: Path
+    skipped: list[SkippedImage] = field(default_factory=list)
 
     @property
     def total(self) -> int:
@@ -190,13 +193,21 @@ class CountResult:
 
     def summary(self) -> dict[str, Any]:
         """The ``counts.json`` mapping."""
-        return {"method": self.method.value, "images": self.images, "total": self.total}
+        out: dict[str, Any] = {"method": self.method.value, "images": self.images,
+                               "total": self.total}
+        if self.skipped:
+            out["skipped"] = [s.as_dict() for s in self.skipped]
+        return out
 
 
 def count_files(images: Sequence[str | Path], out: str | Path, config: CountCommandConfig, *,
-                model: str | Path | None = None,
+                model: str | Path | None = None, skip_bad: bool = False,
                 progress: Progress | None = None) -> CountResult:
-    """Count fruit in image files (or folders of them) with one method (module docstring)."""
+    """Count fruit in image files (or folders of them) with one method (module docstring).
+
+    A corrupt, truncated or greyscale image stops the count with an error naming it; with
+    ``skip_bad`` it is left out and listed in the result's ``skipped`` (and ``counts.json``).
+    """
     from scenarios.runners.mango_counting import count_image
 
     method = config.method
@@ -215,10 +226,17 @@ def count_files(images: Sequence[str | Path], out: str | Path, config: CountComm
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(["image", "count"])
         rows = []
+        skipped: list[SkippedImage] = []
         from algorithms.counting import NATIVE_WIDTH_PX
 
         for i, f in enumerate(files):
-            rgb = read_image(f, colour=True)
+            try:
+                rgb = read_image(f, colour=True)
+            except RecordingFormatError as exc:
+                if not skip_bad:
+                    raise
+                skipped.append(SkippedImage(f, str(exc)))
+                continue
             s = config.scale if config.scale is not None else rgb.shape[1] / NATIVE_WIDTH_PX
             res = count_image(method.value, rgb, s, models, counting)
             w.writerow([f.name, res.count])
@@ -234,6 +252,9 @@ def count_files(images: Sequence[str | Path], out: str | Path, config: CountComm
             if progress:
                 progress(i + 1, len(files), "images")
         write_text_atomic(tmp / "counts.csv", buf.getvalue())
-        result = CountResult(method, rows, Path(out))
+        if not rows:
+            raise RecordingFormatError(f"no image could be read ({len(skipped)} skipped: "
+                                       f"{skipped[0].reason})")
+        result = CountResult(method, rows, Path(out), skipped)
         write_text_atomic(tmp / "counts.json", json.dumps(result.summary(), indent=2) + "\n")
     return result

@@ -24,8 +24,10 @@ from algorithms.model_files import npz_model_format
 from algorithms.segmentation.dense import MODEL_FORMAT, DenseSegmenter, SegmentationParams
 from algorithms.segmentation.metrics import score_frames
 from recordings.atomic import write_text_atomic
+from recordings.errors import RecordingFormatError
 from recordings.image_masks import (
     MaskSource,
+    SkippedImage,
     image_files,
     read_image,
     read_image_masks,
@@ -72,6 +74,7 @@ class TrainResult:
     images: int
     train_s: float
     training: dict[str, Any]
+    skipped: list[SkippedImage] = field(default_factory=list)
 
     @property
     def histograms(self) -> int:
@@ -93,6 +96,8 @@ class PredictResult:
         Pixel accuracy, hit, miss and false-alarm rates, IoU, fruits and frames, when truth
         masks were given.
     out_dir : Path
+    skipped : list of SkippedImage
+        Images left out by ``skip_bad`` (listed in ``summary.json`` when there are any).
     """
 
     model: str
@@ -100,6 +105,7 @@ class PredictResult:
     median_seconds_per_image: float
     scores: dict[str, Any] | None
     out_dir: Path
+    skipped: list[SkippedImage] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` mapping."""
@@ -107,21 +113,30 @@ class PredictResult:
                                "median_seconds_per_image": self.median_seconds_per_image}
         if self.scores is not None:
             out["scores"] = self.scores
+        if self.skipped:
+            out["skipped"] = [s.as_dict() for s in self.skipped]
         return out
 
 
 def train_files(images: str | Path, masks: str | Path, out: str | Path,
                 config: SegmentTrainConfig | None = None, *, force: bool = False,
-                progress: Progress | None = None) -> TrainResult:
+                skip_bad: bool = False, progress: Progress | None = None) -> TrainResult:
     """Train on an image + mask folder; write the model; return its training summary.
 
     ``out`` follows :func:`scenarios.outputs.check_output_file`: absent, or an earlier model
-    (replaced only with ``force``); checked before the images are read.
+    (replaced only with ``force``); checked before the images are read. A corrupt image or
+    mask stops the training with an error naming it; with ``skip_bad`` it is left out and
+    listed in the result's ``skipped``.
     """
     config = config or SegmentTrainConfig()
     check_output_file(out, "segment train", force=force, inputs=(images, masks),
                       is_own=lambda p: npz_model_format(p) == MODEL_FORMAT)
-    data = list(read_image_masks(images, masks, colour_images=True))
+    skipped: list[SkippedImage] = []
+    data = list(read_image_masks(images, masks, colour_images=True,
+                                 skipped=skipped if skip_bad else None))
+    if not data:
+        raise RecordingFormatError(f"{images}: no image could be read with its mask "
+                                   f"({len(skipped)} skipped)")
     rgbs, ms = [], []
     for d in data:
         rgb, m = _fit_size(d.rgb, config.max_side), d.mask
@@ -133,7 +148,8 @@ def train_files(images: str | Path, masks: str | Path, out: str | Path,
     t0 = time.perf_counter()
     seg = DenseSegmenter(config.segmentation).fit(rgbs, ms, seed=config.seed, progress=progress)
     path = seg.save(out)
-    return TrainResult(Path(path), len(rgbs), time.perf_counter() - t0, dict(seg.training))
+    return TrainResult(Path(path), len(rgbs), time.perf_counter() - t0, dict(seg.training),
+                       skipped)
 
 
 def _fit_size(rgb: np.ndarray, max_side: int | None) -> np.ndarray:
@@ -160,8 +176,12 @@ def overlay(rgb: np.ndarray, mask: np.ndarray, truth: np.ndarray | None = None) 
 
 def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Path, *,
                   masks: str | Path | None = None, max_side: int | None = None,
-                  progress: Progress | None = None) -> PredictResult:
-    """Segment image files (or folders of them) with a saved model."""
+                  skip_bad: bool = False, progress: Progress | None = None) -> PredictResult:
+    """Segment image files (or folders of them) with a saved model.
+
+    A corrupt image (or its missing truth mask) stops the command with an error naming it;
+    with ``skip_bad`` it is left out and listed in ``summary.json``.
+    """
     if max_side is not None and (isinstance(max_side, bool) or max_side < 16):
         raise ConfigError(f"--max-side: expected at least 16 pixels, got {max_side}")
     seg = DenseSegmenter.load(model)
@@ -169,9 +189,16 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
     truth = MaskSource(masks) if masks is not None else None
     with output_folder(out, "segment predict", inputs=[model, *images, masks]) as tmp:
         rows, preds, gts, times = [], [], [], []
+        skipped: list[SkippedImage] = []
         for i, f in enumerate(files):
-            rgb = read_image(f, colour=True)
-            gt = truth.mask(f, rgb.shape[:2]) if truth is not None else None
+            try:
+                rgb = read_image(f, colour=True)
+                gt = truth.mask(f, rgb.shape[:2]) if truth is not None else None
+            except RecordingFormatError as exc:
+                if not skip_bad:
+                    raise
+                skipped.append(SkippedImage(f, str(exc)))
+                continue
             rgb = _fit_size(rgb, max_side)
             t0 = time.perf_counter()
             r = seg.predict(rgb)
@@ -191,6 +218,9 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
                          "seconds": times[-1]})
             if progress:
                 progress(i + 1, len(files), "images")
+        if not rows:
+            raise RecordingFormatError(f"no image could be read ({len(skipped)} skipped: "
+                                       f"{skipped[0].reason})")
         scores = None
         if preds:
             s = score_frames(preds, gts)
@@ -198,6 +228,6 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
                       "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
                       "iou": s.iou, "fruits": s.fruits, "frames": s.frames}
         result = PredictResult(str(model), rows, float(np.median(times)), scores,
-                               Path(out))
+                               Path(out), skipped)
         write_text_atomic(tmp / "summary.json", json.dumps(result.summary(), indent=2) + "\n")
     return result

@@ -139,3 +139,30 @@ def test_a_truncated_or_greyscale_image_stops_the_count_naming_it(setup, tmp_pat
                  "--out", str(out)]) == 2
     assert "c.png: a greyscale image" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_skip_bad_leaves_out_and_lists_the_unreadable_images(setup, tmp_path, capsys):
+    base, _ = setup
+    folder = tmp_path / "imgs"
+    folder.mkdir()
+    good = cv2.imread(str(base / "images" / "tree0.png"))
+    jpg = cv2.imencode(".jpg", good)[1].tobytes()
+    (folder / "a.jpg").write_bytes(jpg)
+    (folder / "b.jpg").write_bytes(jpg[: len(jpg) // 2])
+    cv2.imwrite(str(folder / "c.png"), cv2.cvtColor(good, cv2.COLOR_BGR2GRAY))
+    out = tmp_path / "out"
+    assert main(["count", str(folder), "--method", "B", "--model", str(base / "model"),
+                 "--out", str(out), "--skip-bad"]) == 0
+    captured = capsys.readouterr()
+    assert "1 images (2 skipped as unreadable)" in captured.out
+    warnings = [ln for ln in captured.err.splitlines() if ln.startswith("testbed: warning:")]
+    assert len(warnings) == 2 and "b.jpg: a truncated JPEG" in warnings[0]
+    s = json.loads((out / "counts.json").read_text())
+    assert [Path(r["image"]).name for r in s["images"]] == ["a.jpg"]
+    assert [Path(r["image"]).name for r in s["skipped"]] == ["b.jpg", "c.png"]
+    assert "greyscale" in s["skipped"][1]["reason"]
+    assert [r["image"] for r in csv.DictReader((out / "counts.csv").open())] == ["a.jpg"]
+    (folder / "a.jpg").unlink()
+    assert main(["count", str(folder), "--method", "B", "--model", str(base / "model"),
+                 "--out", str(tmp_path / "none"), "--skip-bad"]) == 2
+    assert "no image could be read (2 skipped" in capsys.readouterr().err

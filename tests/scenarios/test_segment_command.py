@@ -63,3 +63,27 @@ def test_predict_scores_only_the_named_images_and_names_a_missing_mask(folders, 
                  str(folders / "pred2"), "--masks", str(folders / "test_m")]) == 2
     err = capsys.readouterr().err
     assert "t1.jpg" in err and "no mask in" in err
+
+
+def test_skip_bad_in_training_and_prediction(folders, capsys):
+    bad = folders / "train" / "f9.png"
+    bad.write_bytes((folders / "train" / "f0.png").read_bytes()[:200])
+    (folders / "train_m" / "f9.png").write_bytes((folders / "train_m" / "f0.png").read_bytes())
+    model = folders / "model.npz"
+    train = ["segment", "train", "--images", str(folders / "train"), "--masks",
+             str(folders / "train_m"), "--out", str(model), "--neighbours", "0"]
+    assert main(train) == 2
+    assert "f9.png" in capsys.readouterr().err and not model.exists()
+    assert main([*train, "--skip-bad"]) == 0
+    captured = capsys.readouterr()
+    assert "5 images (1 skipped as unreadable)" in captured.out
+    assert "testbed: warning: skipped" in captured.err and "f9.png" in captured.err
+    (folders / "test" / "t9.jpg").write_bytes(b"\xff\xd8 not really")
+    out = folders / "pred"
+    predict = ["segment", "predict", str(model), str(folders / "test"), "--out", str(out)]
+    assert main(predict) == 2
+    assert "t9.jpg" in capsys.readouterr().err and not out.exists()
+    assert main([*predict, "--skip-bad"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert len(s["images"]) == 2 and [r["image"] for r in s["skipped"]] == [
+        str(folders / "test" / "t9.jpg")]
