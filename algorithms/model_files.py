@@ -13,7 +13,6 @@ import json
 import os
 import secrets
 import zipfile
-import zlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -56,8 +55,7 @@ def npz_model_format(path: str | os.PathLike[str]) -> str | None:
     try:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
-    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, zlib.error,
-            NotImplementedError, RuntimeError, AttributeError):
+    except Exception:  # noqa: BLE001 - anything unreadable is not such a model
         return None
     fmt = header.get("format") if isinstance(header, dict) else None
     return fmt if isinstance(fmt, str) else None
@@ -70,14 +68,20 @@ def load_npz_model(path: str | os.PathLike[str], names: Sequence[str], *, model_
     ``what`` completes the message for a file that is not such a model ("not a {what}").
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValidationError(f"{path}: is a folder; expected a {what} (.npz file)")
+    if path.is_file() and not zipfile.is_zipfile(path):
+        raise ValidationError(f"{path}: not a {what} (not a .npz zip archive)")
     try:
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
             arrays = {k: z[k] for k in names}
     except FileNotFoundError:
         raise ValidationError(f"{path}: no such model file") from None
-    except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile, zlib.error,
-            NotImplementedError, RuntimeError) as exc:  # a damaged zip, or one of another kind
+    except KeyError as exc:
+        raise ValidationError(f"{path}: not a {what} (no array {exc})") from None
+    except Exception as exc:  # noqa: BLE001 - numpy and zipfile raise assorted types on damage
+        # (BadZipFile, zlib.error, EOFError, tokenize.TokenError from a damaged array header)
         raise ValidationError(f"{path}: not a {what} ({type(exc).__name__}: {exc})") from None
     if not isinstance(header, dict) or header.get("format") != model_format:
         got = header.get("format") if isinstance(header, dict) else None

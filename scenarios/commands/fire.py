@@ -26,6 +26,7 @@ import cv2
 
 from algorithms.fire.quickblaze import FireDetector, QuickBlaze, QuickBlazeParams
 from algorithms.types import ImageFrame
+from recordings.errors import RecordingFormatError
 from recordings.video import VideoReader, VideoWriter
 from scenarios.outputs import output_folder
 
@@ -150,6 +151,9 @@ def run_fire(source: str | Path, config: FireCommandConfig | None = None, *,
         if writer is not None:
             writer.close()
         n = len(flags)
+        if n < 2:  # an image file opens as a one-frame video: nothing could ever alarm
+            raise RecordingFormatError(f"{source}: {n} frame(s) read; fire detection needs a "
+                                       "video (at least 2 frames: both streams work on motion)")
         result = FireResult(str(source), config.detector, n, reader.truncated, first, first_t,
                             int(sum(flags)), n / busy if busy > 0 else None, tuple(flags),
                             regions, Path(out_dir))
