@@ -463,7 +463,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_options(s, "scenarios.commands.pursue:PursueConfig", [
         _Option("--navdata-offset", "navdata_offset_s", "seconds added to navdata time stamps"),
         _Option("--fps", "folder_fps", "frame rate of image folders"),
-        _Option("--no-opencv", "compare_opencv", "skip OpenCV's trackers", const=False),
+        _Option("--tracker", "tracker_name", "camshift (the chapter's, default), mil, csrt, "
+                "kcf, medianflow, mosse, tld or boosting (OpenCV's; most need the trackers "
+                "extra)"),
+        _Option("--no-opencv", "compare_opencv", "skip the other trackers", const=False),
         _Option("--ekf-params", "ekf_params", "parameter file of the filters")])
     s.add_argument("--out", help="output folder (default runs/pursue)")
     s.set_defaults(func=_cmd_pursue)
@@ -540,8 +543,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--backend", help="local (a process pool, the default) or ray")
     s.add_argument("--workers", type=int, help="worker processes / local Ray CPUs (default: "
                    "every core)")
-    s.add_argument("--address", help="Ray cluster address (with --backend ray; default: a "
-                   "local instance, or RAY_ADDRESS)")
+    s.add_argument("--address", help="Ray cluster address with --backend ray: HOST:6379 (the "
+                   "GCS address `ray start --head` prints) or ray://HOST:10001 (needs "
+                   "ray[client]); default: a local instance, or RAY_ADDRESS")
     s.add_argument("--out", help="sweep folder (default runs/sweeps/NAME); an existing one of "
                    "the same sweep is resumed")
     s.add_argument("--force", action="store_true", help="replace the folder of another sweep "

@@ -28,8 +28,14 @@ import cv2
 import numpy as np
 
 from algorithms.errors import ValidationError
-from algorithms.tracking.camshift import CamshiftParams, CamshiftTracker
+from algorithms.tracking.camshift import CamshiftParams
 from algorithms.tracking.evaluation import otb_scores
+from algorithms.tracking.peers import (
+    TRACKER_LABELS,
+    TrackerName,
+    available_trackers,
+    make_tracker,
+)
 from algorithms.types import BoundingBox, CameraIntrinsics, ImageFrame
 from recordings.atomic import write_text_atomic
 from recordings.errors import RecordingFormatError
@@ -37,7 +43,7 @@ from recordings.text import read_text_file
 from scenarios.config import ConfigError
 from scenarios.outputs import output_folder
 
-__all__ = ["PursueConfig", "PursueResult", "opencv_trackers", "parse_box", "pursue",
+__all__ = ["PursueConfig", "PursueResult", "parse_box", "pursue",
            "read_sequence"]
 
 _IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
@@ -102,16 +108,6 @@ def read_sequence(source: str | Path, fps: float
     return iter(reader), None, "video"
 
 
-def opencv_trackers() -> dict[str, object]:
-    """Constructors of the OpenCV trackers available without model files."""
-    out = {}
-    for name in ("TrackerMIL_create", "TrackerKCF_create", "TrackerCSRT_create"):
-        ctor = getattr(cv2, name, None)
-        if ctor is not None:
-            out[name.replace("_create", "")] = ctor
-    return out
-
-
 def _camera_txt(source: Path) -> CameraIntrinsics | None:
     path = (source.parent if source.is_file() else source) / "camera.txt"
     if not path.exists():
@@ -134,13 +130,17 @@ class PursueConfig:
 
     Attributes
     ----------
+    tracker_name : TrackerName
+        The tracker whose boxes ``track.csv``, the OTB scores and the filters use: ``camshift``
+        (the chapter's, 3.2.2) or one of OpenCV's (:mod:`algorithms.tracking.peers`).
     tracker : CamshiftParams
         The chapter's tracker (3.2.2) with its defaults.
     ekf_params : str
         Parameter file of the joint EKF and the sensor-correction baseline; ``default`` is the
         fitted ``scenarios/params/joint_ekf.yaml``.
     compare_opencv : bool
-        Also run the OpenCV trackers (on sequences with ground truth).
+        Also run every other tracker the installed OpenCV offers (and the chapter's, when
+        another is the tracker), on sequences with ground truth: ``peers`` in the metrics.
     folder_fps : float
         Frame rate given to image folders (they carry no time stamps; OTB's sequences are
         mostly 30 fps). Videos use their own time stamps.
@@ -148,6 +148,7 @@ class PursueConfig:
         Seconds added to the navdata's time stamps, to put them on the video's clock.
     """
 
+    tracker_name: TrackerName = TrackerName.CAMSHIFT
     tracker: CamshiftParams = field(default_factory=CamshiftParams)
     ekf_params: str = "default"
     compare_opencv: bool = True
@@ -170,8 +171,8 @@ class PursueResult:
     Attributes
     ----------
     metrics : dict
-        ``source`` (path, kind, frames), ``tracker`` (tracked fraction), ``timing``, ``otb``
-        and ``opencv`` (with ground truth), ``localization`` (with odometry).
+        ``source`` (path, kind, frames), ``tracker`` (name, tracked fraction), ``timing``,
+        ``otb`` and ``peers`` (with ground truth), ``localization`` (with odometry).
     out_dir : Path
     """
 
@@ -190,7 +191,7 @@ class PursueResult:
 
     @property
     def otb(self) -> dict[str, float] | None:
-        """Success AUC and precision at 20 px of the chapter's tracker, with ground truth."""
+        """Success AUC and precision at 20 px of the tracker, with ground truth."""
         return self.metrics.get("otb")
 
 
@@ -229,34 +230,38 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
         if intrinsics is None:
             raise ValidationError("odometry given but no camera intrinsics: pass --intrinsics "
                                   "fx,fy,cx,cy (or put camera.txt beside the video)")
-    tracker: CamshiftTracker | None = None
-    ctors = opencv_trackers()
-    others = {name: None for name in ctors} if config.compare_opencv and gt else {}
+    primary = make_tracker(config.tracker_name, config.tracker)
+    names = [n for n in available_trackers() if n != primary.name] \
+        if config.compare_opencv and gt else []
+    others = {n: make_tracker(n, config.tracker) for n in names}
     rows, boxes, stamps, phases, times = [], [], [], [], []
     other_boxes: dict[str, list] = {n: [] for n in others}
     other_ms: dict[str, list] = {n: [] for n in others}
     sample_imgs = []
+    started = False
     with output_folder(out_dir, "pursue", inputs=[source, navdata, mavlink]) as tmp:
         for fr in frames:
-            if tracker is None:
-                tracker = CamshiftTracker(fr.rgb, init, config.tracker)
+            if not started:
+                primary.init(fr.rgb, init)
+                started = True
                 box, phase, dist, thr, ms = init, "init", None, None, None
             else:
-                r = tracker.step(fr.rgb)
-                box, phase, dist, thr, ms = (r.box, r.phase.value, r.distance, r.threshold,
-                                             r.elapsed_ms)
-            for name in others:
                 t0 = time.perf_counter()
-                if others[name] is None:
-                    others[name] = ctors[name]()  # type: ignore[operator]
-                    others[name].init(cv2.cvtColor(fr.rgb, cv2.COLOR_RGB2BGR),  # type: ignore
-                                      tuple(int(round(v)) for v in (init.x, init.y, init.w,
-                                                                    init.h)))
+                u = primary.update(fr.rgb)
+                ms = 1000 * (time.perf_counter() - t0)
+                box, dist, thr = u.box, None, None
+                phase = "tracking" if u.box is not None else "lost"
+                last = getattr(primary, "last", None)
+                if last is not None:  # the chapter's tracker says more: phase and distance
+                    phase, dist, thr, ms = (last.phase.value, last.distance, last.threshold,
+                                            last.elapsed_ms)
+            for name, other in others.items():
+                t0 = time.perf_counter()
+                if not other_boxes[name]:
+                    other.init(fr.rgb, init)
                     other_boxes[name].append(init)
                 else:
-                    ok, b = others[name].update(cv2.cvtColor(fr.rgb, cv2.COLOR_RGB2BGR))  # type: ignore
-                    other_boxes[name].append(BoundingBox(*b) if ok and b[2] > 0 and b[3] > 0
-                                             else None)
+                    other_boxes[name].append(other.update(fr.rgb).box)
                 other_ms[name].append(1000 * (time.perf_counter() - t0))
             boxes.append(box)
             stamps.append(fr.t_s)
@@ -272,7 +277,7 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
                                     else gt[fr.index], fr.index))
             if progress:
                 progress(fr.index + 1, 0, "tracking")
-        if tracker is None:
+        if not started:
             raise RecordingFormatError(f"{source}: contains no frames")
         with (tmp / "track.csv").open("w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
@@ -283,16 +288,18 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
                                                                                  "init")]
         metrics: dict = {
             "source": {"path": str(source), "kind": kind, "frames": len(boxes)},
-            "tracker": {"tracked_fraction": float(np.mean([b is not None for b in boxes]))},
+            "tracker": {"name": primary.name,
+                        "tracked_fraction": float(np.mean([b is not None for b in boxes]))},
             "timing": {"tracking_ms_median": float(np.median(tr_ms)) if tr_ms else None,
                        "redetection_ms_median": float(np.median(rd_ms)) if rd_ms else None},
         }
         if gt is not None:
             n = min(len(gt), len(boxes))
             metrics["otb"] = otb_scores(boxes[:n], gt[:n])
-            metrics["opencv"] = {name: {**otb_scores(other_boxes[name][:n], gt[:n]),
-                                        "ms_median": float(np.median(other_ms[name]))}
-                                 for name in others}
+            metrics["peers"] = {name: {**otb_scores(other_boxes[name][:n], gt[:n]),
+                                       "ms_median": float(np.median(other_ms[name][1:]
+                                                                    or other_ms[name]))}
+                                for name in others}
         if samples is not None:
             from scenarios.evaluation.pursuit import load_ekf_params, localization
 
@@ -321,12 +328,13 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
         if "otb" in metrics:
             lines += ["| tracker | success AUC | precision @ 20 px | ms/frame |",
                       "|---|---|---|---|",
-                      f"| CAMSHIFT + redetection (this testbed) | "
+                      f"| {TRACKER_LABELS.get(primary.name, primary.name)} | "
                       f"{metrics['otb']['success_auc']:.3f} | "
                       f"{metrics['otb']['precision_20px']:.3f} | "
                       f"{metrics['timing']['tracking_ms_median'] or 0:.2f} |"]
-            for name, v in metrics.get("opencv", {}).items():
-                lines.append(f"| OpenCV {name} | {v['success_auc']:.3f} | "
+            for name, v in metrics.get("peers", {}).items():
+                lines.append(f"| {TRACKER_LABELS.get(name, name)} | "
+                             f"{v['success_auc']:.3f} | "
                              f"{v['precision_20px']:.3f} | {v['ms_median']:.2f} |")
         lines += ["", "Per-frame boxes and phases: `track.csv`. ![frames](frames.png)", ""]
         write_text_atomic(tmp / "report.md", "\n".join(lines))

@@ -1,6 +1,7 @@
 import csv
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -99,7 +100,33 @@ def test_pursue_otb_sequence(shared_data, tmp_path):
     pursue(seq, out_dir=tmp_path / "o")
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["source"]["kind"] == "otb" and m["source"]["frames"] == 241
-    otb, mil = m["otb"], m["opencv"]["TrackerMIL"]
+    otb, mil = m["otb"], m["peers"]["mil"]
     assert 0.55 <= otb["success_auc"] <= 0.65 and 0.80 <= otb["precision_20px"] <= 0.90, otb
     assert otb["success_auc"] > mil["success_auc"] + 0.2, (otb, mil)
     assert otb["precision_20px"] > mil["precision_20px"] + 0.2, (otb, mil)
+
+
+def test_pursue_with_another_tracker_scores_it_and_keeps_the_chapters_as_a_peer(tmp_path,
+                                                                                capsys):
+    from tests.algorithms.tracking.test_camshift import background, person
+
+    seq = tmp_path / "seq"
+    (seq / "img").mkdir(parents=True)
+    rng = np.random.default_rng(3)
+    lines = []
+    for k in range(8):
+        img = background(rng)
+        b = person(img, 40 + 4 * k, 70)
+        cv2.imwrite(str(seq / "img" / f"{k:04d}.png"), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        lines.append(f"{b.x:g},{b.y:g},{b.w:g},{b.h:g}")
+    (seq / "groundtruth_rect.txt").write_text("\n".join(lines) + "\n")
+    out = tmp_path / "o"
+    assert main(["pursue", str(seq), "--tracker", "mil", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["tracker"]["name"] == "mil" and m["otb"]["precision_20px"] == 1.0
+    assert "camshift" in m["peers"] and "mil" not in m["peers"]
+    assert "| OpenCV MIL |" in (out / "report.md").read_text()
+    phases = [ln.split(",")[2] for ln in (out / "track.csv").read_text().splitlines()[1:]]
+    assert phases[0] == "init" and set(phases[1:]) <= {"tracking", "lost"}
+    assert main(["pursue", str(seq), "--tracker", "siamese", "--out", str(tmp_path / "x")]) == 2
+    assert "tracker_name: expected one of" in capsys.readouterr().err

@@ -1,0 +1,236 @@
+"""Every tracker on the same frames: the chapter's CAMSHIFT tracker against the field's usual ones.
+
+Run: ``python benchmarks/bench_trackers.py [--data DIR] [--sequences a,b] [--frames N]
+[--rendered SCENARIO:SEED,...] [--trackers camshift,csrt,...] [--out FILE.json]
+[--table FILE.md]``.
+
+Trackers (:mod:`algorithms.tracking.peers`, the interface ``testbed pursue --tracker`` uses):
+the chapter's tracker (3.2.2: hue-saturation model, background weighting, adaptive suspension
+and redetection) and every OpenCV tracker the installed OpenCV offers (MIL always; CSRT, KCF,
+MedianFlow, MOSSE, TLD and Boosting with OpenCV's contrib modules, the ``trackers`` extra), plus
+OpenCV's CamShift as its tutorial writes it (``camshift-tutorial``: hue histogram with the
+tutorial's mask ``(0, 60, 32)``, ``calcBackProject``, ``cv2.CamShift`` on every full frame).
+
+Input: the OTB-style sequences of ``../shared/data/tracking`` (every folder holding
+``groundtruth_rect.txt``, read by :func:`scenarios.commands.pursue.read_sequence`, so the boxes
+are those ``testbed pursue`` scores), and rendered flights (``--rendered``: a registered pursuit
+scenario run at the seed with its recording written, then read back from ``video.mp4`` and
+``truth.csv`` through :mod:`recordings`, as a user's recording would be). Frames are decoded
+before any clock starts; every tracker starts from the true box of the first frame.
+
+Speed: per frame, the trackers are updated one after the other (interleaved, so that load from
+other processes falls on all alike); ms/frame is the median update time over the frames after
+the first five (warm). Accuracy: OTB success AUC and precision at 20 px
+(:func:`algorithms.tracking.evaluation.otb_scores`; a frame without a box counts as IoU 0;
+frames whose truth box is empty are left out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from _report import SHARED_DATA, emit, machine, machine_info, skipped_row, summary_row
+
+from algorithms.tracking.evaluation import otb_scores
+from algorithms.tracking.peers import (
+    TRACKER_LABELS,
+    TrackerUpdate,
+    available_trackers,
+    make_tracker,
+)
+from algorithms.types import BoundingBox
+
+DATA = SHARED_DATA / "tracking"
+#: frames not timed at the start of each sequence (allocation, caches)
+WARM_FRAMES = 5
+#: report labels
+LABELS = {**TRACKER_LABELS, "camshift": "CAMSHIFT + redetection (ours, 3.2.2)",
+          "camshift-tutorial": "OpenCV CamShift (tutorial loop)"}
+
+
+class TutorialCamshift:
+    """OpenCV's CamShift tutorial tracker behind the common interface."""
+
+    name = "camshift-tutorial"
+
+    def init(self, rgb: np.ndarray, box: BoundingBox) -> None:
+        """Hue histogram of the first box (the tutorial's saturation/value mask)."""
+        x, y, w, h = (int(round(v)) for v in (box.x, box.y, box.w, box.h))
+        x, y = max(0, x), max(0, y)
+        self.window = (x, y, max(1, w), max(1, h))
+        hsv = cv2.cvtColor(rgb[y:y + h, x:x + w], cv2.COLOR_RGB2HSV)
+        mask = cv2.inRange(hsv, (0, 60, 32), (180, 255, 255))
+        self.hist = cv2.calcHist([hsv], [0], mask, [180], [0, 180])
+        cv2.normalize(self.hist, self.hist, 0, 255, cv2.NORM_MINMAX)
+        self.crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 10, 1)
+
+    def update(self, rgb: np.ndarray) -> TrackerUpdate:
+        """Back-projection of the whole frame and ``cv2.CamShift`` from the last window."""
+        hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
+        bp = cv2.calcBackProject([hsv], [0], self.hist, [0, 180], 1)
+        _, win = cv2.CamShift(bp, self.window, self.crit)
+        x, y, w, h = (int(v) for v in win)
+        if w < 1 or h < 1:
+            return TrackerUpdate(None)      # collapsed: keep the last window, report no box
+        self.window = (x, y, w, h)
+        return TrackerUpdate(BoundingBox(x, y, w, h))
+
+
+def otb_sequence(folder: Path, frames: int | None) -> tuple[list[np.ndarray],
+                                                             list[BoundingBox | None]]:
+    """Frames and truth boxes of an OTB folder, as ``testbed pursue`` reads them."""
+    from scenarios.commands.pursue import read_sequence
+
+    it, gt, _ = read_sequence(folder, 30.0)
+    rgbs = [f.rgb for f, _ in zip(it, range(frames or 10**9))]
+    assert gt is not None
+    return rgbs, list(gt[:len(rgbs)])
+
+
+def rendered_flight(scenario: str, seed: int, frames: int | None
+                    ) -> tuple[list[np.ndarray], list[BoundingBox | None]]:
+    """A registered pursuit scenario's recording, read back as a user's recording would be."""
+    from recordings.pursuit_truth import read_pursuit_truth
+    from recordings.video import VideoReader
+    from scenarios.registry import resolve
+    from scenarios.runner import run_scenario
+
+    with tempfile.TemporaryDirectory() as d:
+        run_dir, _ = run_scenario(resolve(scenario), seed=seed, out_dir=Path(d) / "run",
+                                  overrides=["evaluate=false"])
+        rec = run_dir / "recording"
+        truth = read_pursuit_truth(rec / "truth.csv")
+        with VideoReader(rec / "video.mp4") as video:
+            rgbs = [f.rgb for f, _ in zip(video, range(frames or 10**9))]
+    boxes = [r.box if r.in_view else None for r in truth[:len(rgbs)]]
+    first = next((i for i, b in enumerate(boxes) if b is not None and b.area > 0), None)
+    if first is None:
+        raise SystemExit(f"{scenario} seed {seed}: the target is never in view")
+    return rgbs[first:], boxes[first:]
+
+
+def make(name: str):
+    return TutorialCamshift() if name == "camshift-tutorial" else make_tracker(name)
+
+
+def bench_sequence(frames: list[np.ndarray], truth: list[BoundingBox | None],
+                   names: list[str]) -> dict:
+    """Every tracker over the frames, updated in turn per frame."""
+    start = truth[0]
+    assert start is not None
+    trackers = {n: make(n) for n in names}
+    for t in trackers.values():
+        t.init(frames[0], start)
+    boxes: dict[str, list] = {n: [start] for n in names}
+    ms: dict[str, list[float]] = {n: [] for n in names}
+    for rgb in frames[1:]:
+        for n, t in trackers.items():
+            t0 = time.perf_counter()
+            u = t.update(rgb)
+            ms[n].append(1000 * (time.perf_counter() - t0))
+            boxes[n].append(u.box)
+    out: dict = {"frames": len(frames), "size": f"{frames[0].shape[1]}x{frames[0].shape[0]}",
+                 "truth_boxes": int(sum(b is not None for b in truth))}
+    for n in names:
+        s = otb_scores(boxes[n][1:], truth[1:])
+        warm = ms[n][WARM_FRAMES:] or ms[n]
+        out[n] = {"success_auc": round(s["success_auc"], 4),
+                  "precision_20px": round(s["precision_20px"], 4),
+                  "ms_per_frame": round(statistics.median(warm), 3),
+                  "frames_with_box": int(sum(b is not None for b in boxes[n][1:]))}
+        print(f"  {n}: AUC {out[n]['success_auc']:.3f}, prec@20 "
+              f"{out[n]['precision_20px']:.3f}, {out[n]['ms_per_frame']:.2f} ms/frame",
+              flush=True)
+    return out
+
+
+def table(res: dict, names: list[str]) -> str:
+    """The markdown table: AUC / precision@20 / ms per frame, a row per sequence, the means."""
+    seqs = {k: v for k, v in res["sequences"].items() if "skipped" not in v}
+    head = "| sequence | " + " | ".join(LABELS.get(n, n) for n in names) + " |"
+    lines = [f"Trackers on the same frames ({res['machine']}, OpenCV {res['opencv']}); each cell "
+             "success AUC / precision @ 20 px / ms per frame (median, warm).", "", head,
+             "|---|" + "---|" * len(names)]
+    for k, v in seqs.items():
+        cells = [f"{v[n]['success_auc']:.3f} / {v[n]['precision_20px']:.3f} / "
+                 f"{v[n]['ms_per_frame']:.1f}" for n in names]
+        lines.append(f"| {k} ({v['size']}, {v['frames']} frames) | " + " | ".join(cells) + " |")
+    if seqs:
+        m = res["mean"]
+        lines.append("| **mean** | " + " | ".join(
+            f"**{m[n]['success_auc']:.3f}** / {m[n]['precision_20px']:.3f} / "
+            f"{m[n]['ms_per_frame']:.1f}" for n in names) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=DATA, help=f"sequences folder (default {DATA})")
+    ap.add_argument("--sequences", help="comma-separated sequence folders (default: every "
+                    "folder of --data holding groundtruth_rect.txt)")
+    ap.add_argument("--frames", type=int, help="use the first N frames of each sequence")
+    ap.add_argument("--rendered", default="pursuit-straight:901,pursuit-occlusion:902",
+                    help="rendered flights SCENARIO:SEED,... ('' for none)")
+    ap.add_argument("--trackers", help="comma-separated tracker names (default: every one "
+                    "the installed OpenCV offers, and camshift-tutorial)")
+    ap.add_argument("--out", help="write the results as JSON here")
+    ap.add_argument("--table", help="write the markdown table here")
+    args = ap.parse_args()
+    names = ([s.strip() for s in args.trackers.split(",") if s.strip()] if args.trackers
+             else [*available_trackers(), "camshift-tutorial"])
+    res: dict = {"machine": machine(), "machine_info": machine_info(),
+                 "opencv": cv2.__version__, "trackers": names, "warm_frames": WARM_FRAMES,
+                 "sequences": {}, "summary": []}
+    if args.sequences:
+        folders = [args.data / s.strip() for s in args.sequences.split(",") if s.strip()]
+    else:
+        folders = sorted(p for p in args.data.glob("*") if (p / "groundtruth_rect.txt").is_file())
+    inputs = [(f.name, lambda f=f: otb_sequence(f, args.frames)) for f in folders]
+    for item in (s.strip() for s in args.rendered.split(",") if s.strip()):
+        scenario, _, seed = item.partition(":")
+        inputs.append((f"rendered {scenario} seed {seed}",
+                       lambda s=scenario, k=int(seed or 1): rendered_flight(s, k, args.frames)))
+    for name, load in inputs:
+        if not name.startswith("rendered") and not (args.data / name).is_dir():
+            print(f"{name}: skipped, not found", flush=True)
+            res["sequences"][name] = {"skipped": "not found"}
+            res["summary"].append(skipped_row(f"person tracking ({name})", "not found"))
+            continue
+        print(name, flush=True)
+        frames, truth = load()
+        res["sequences"][name] = bench_sequence(frames, truth, names)
+    done = [v for v in res["sequences"].values() if "skipped" not in v]
+    if done:
+        res["mean"] = {n: {k: round(float(np.mean([v[n][k] for v in done])), 4)
+                           for k in ("success_auc", "precision_20px", "ms_per_frame")}
+                       for n in names}
+        ours = res["mean"].get("camshift")
+        for n in names:
+            if n == "camshift" or ours is None:
+                continue
+            peer = res["mean"][n]
+            res["summary"].append(summary_row(
+                "person tracker", ours="CAMSHIFT + redetection", peer=LABELS.get(n, n),
+                ours_s=ours["ms_per_frame"] / 1000, peer_s=peer["ms_per_frame"] / 1000,
+                accuracy=(f"mean OTB AUC {ours['success_auc']:.3f} vs "
+                          f"{peer['success_auc']:.3f}"),
+                input=f"{len(done)} sequences (s per frame, median warm)",
+                resolution="native", note="init on the true first box"))
+    text = table(res, names)
+    print(text)
+    if args.table:
+        from recordings.atomic import write_text_atomic
+
+        write_text_atomic(args.table, text)
+    emit(res, args.out)
+
+
+if __name__ == "__main__":
+    main()

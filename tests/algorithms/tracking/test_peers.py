@@ -1,0 +1,74 @@
+"""One tracker interface: the chapter's tracker and OpenCV's behind init/update."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from algorithms.errors import MissingDependencyError, ValidationError
+from algorithms.tracking import peers
+from algorithms.tracking.evaluation import otb_scores
+from algorithms.tracking.peers import (
+    CONTRIB_INSTALL,
+    TRACKER_NAMES,
+    TrackerName,
+    available_trackers,
+    make_tracker,
+)
+from tests.algorithms.tracking.test_camshift import background, person
+
+
+def _walk(frames: int = 12):
+    rng = np.random.default_rng(1)
+    out, truth = [], []
+    for k in range(frames):
+        img = background(rng)
+        truth.append(person(img, 40 + 4 * k, 70))
+        out.append(img)
+    return out, truth
+
+
+def _track(name: str, frames, truth):
+    t = make_tracker(name)
+    t.init(frames[0], truth[0])
+    updates = [t.update(f) for f in frames[1:]]
+    return t, updates
+
+
+@pytest.mark.parametrize("name", ["camshift", "mil"])  # in every OpenCV build
+def test_trackers_follow_a_walking_person_through_the_common_interface(name):
+    frames, truth = _walk()
+    t, updates = _track(name, frames, truth)
+    assert t.name == name
+    scores = otb_scores([u.box for u in updates], truth[1:])
+    assert scores["precision_20px"] == 1.0 and scores["success_auc"] > 0.5, scores
+    if name == "camshift":  # 1 - Bhattacharyya distance to the colour model
+        assert all(u.confidence is not None and 0.5 < u.confidence <= 1 for u in updates)
+        assert t.last is not None and t.last.box == updates[-1].box
+
+
+def test_contrib_trackers_run_when_installed_and_say_how_to_install_them_otherwise(monkeypatch):
+    frames, truth = _walk(6)
+    for name in ("csrt", "kcf", "medianflow", "mosse", "tld", "boosting"):
+        if name in available_trackers():
+            _, updates = _track(name, frames, truth)
+            assert len(updates) == 5
+    monkeypatch.setattr(peers, "_opencv_constructor", lambda name: None)
+    with pytest.raises(MissingDependencyError, match="csrt") as err:
+        make_tracker("csrt")
+    assert CONTRIB_INSTALL in str(err.value)
+    assert available_trackers() == ["camshift"]
+
+
+def test_names_errors_and_the_order_of_calls():
+    assert TRACKER_NAMES == tuple(m.value for m in TrackerName)
+    assert TRACKER_NAMES[0] == "camshift" and "mil" in available_trackers()
+    assert make_tracker(TrackerName.MIL).name == "mil"
+    with pytest.raises(ValidationError, match="expected one of"):
+        make_tracker("siamese")
+    frames, truth = _walk(2)
+    for name in ("camshift", "mil"):
+        with pytest.raises(ValidationError, match=r"update\(\) before init\(\)"):
+            make_tracker(name).update(frames[0])
+    with pytest.raises(ValidationError, match="inside the 320x240 image"):
+        make_tracker("mil").init(frames[0], truth[0].__class__(500, 500, 10, 10))
