@@ -49,6 +49,10 @@ from algorithms.types import BoundingBox
 DATA = SHARED_DATA / "tracking"
 #: frames not timed at the start of each sequence (allocation, caches)
 WARM_FRAMES = 5
+#: the inputs our own tracker's free parameters were chosen on (``algorithms.tracking.staple``);
+#: the table marks them and gives the mean over the others (held out) apart
+CALIBRATION = ("otb_Crossing", "uav123_person11", "rendered pursuit-straight seed 901",
+               "rendered pursuit-straight seed 905")
 #: report labels
 LABELS = {**TRACKER_LABELS, "camshift": "CAMSHIFT + redetection (ours, 3.2.2)",
           "camshift-tutorial": "OpenCV CamShift (tutorial loop)"}
@@ -160,12 +164,15 @@ def table(res: dict, names: list[str]) -> str:
     for k, v in seqs.items():
         cells = [f"{v[n]['success_auc']:.3f} / {v[n]['precision_20px']:.3f} / "
                  f"{v[n]['ms_per_frame']:.1f}" for n in names]
-        lines.append(f"| {k} ({v['size']}, {v['frames']} frames) | " + " | ".join(cells) + " |")
-    if seqs:
-        m = res["mean"]
-        lines.append("| **mean** | " + " | ".join(
-            f"**{m[n]['success_auc']:.3f}** / {m[n]['precision_20px']:.3f} / "
-            f"{m[n]['ms_per_frame']:.1f}" for n in names) + " |")
+        tag = ", calibration" if k in CALIBRATION else ""
+        lines.append(f"| {k} ({v['size']}, {v['frames']} frames{tag}) | " + " | ".join(cells)
+                     + " |")
+    for key, label in (("mean_held_out", "mean, held out"), ("mean", "mean, all")):
+        m = res.get(key)
+        if m:
+            lines.append(f"| **{label}** | " + " | ".join(
+                f"**{m[n]['success_auc']:.3f}** / {m[n]['precision_20px']:.3f} / "
+                f"{m[n]['ms_per_frame']:.1f}" for n in names) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -176,7 +183,8 @@ def main() -> None:
     ap.add_argument("--sequences", help="comma-separated sequence folders (default: every "
                     "folder of --data holding groundtruth_rect.txt)")
     ap.add_argument("--frames", type=int, help="use the first N frames of each sequence")
-    ap.add_argument("--rendered", default="pursuit-straight:901,pursuit-occlusion:902",
+    ap.add_argument("--rendered", default="pursuit-straight:901,pursuit-occlusion:902,"
+                    "pursuit-outdoor-park:903",
                     help="rendered flights SCENARIO:SEED,... ('' for none)")
     ap.add_argument("--trackers", help="comma-separated tracker names (default: every one "
                     "the installed OpenCV offers, and camshift-tutorial)")
@@ -207,10 +215,16 @@ def main() -> None:
         frames, truth = load()
         res["sequences"][name] = bench_sequence(frames, truth, names)
     done = [v for v in res["sequences"].values() if "skipped" not in v]
+    held = [v for k, v in res["sequences"].items() if "skipped" not in v
+            and k not in CALIBRATION]
+
+    def mean(rows: list[dict]) -> dict:
+        return {n: {k: round(float(np.mean([v[n][k] for v in rows])), 4)
+                    for k in ("success_auc", "precision_20px", "ms_per_frame")} for n in names}
+    if held:
+        res["mean_held_out"] = mean(held)
     if done:
-        res["mean"] = {n: {k: round(float(np.mean([v[n][k] for v in done])), 4)
-                           for k in ("success_auc", "precision_20px", "ms_per_frame")}
-                       for n in names}
+        res["mean"] = mean(done)
         ours = res["mean"].get("camshift")
         for n in names:
             if n == "camshift" or ours is None:

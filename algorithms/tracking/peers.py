@@ -61,6 +61,7 @@ class TrackerName(enum.StrEnum):
     """The trackers by name (a closed choice of the configuration)."""
 
     CAMSHIFT = "camshift"
+    STAPLE = "staple"
     MIL = "mil"
     CSRT = "csrt"
     KCF = "kcf"
@@ -76,7 +77,8 @@ TRACKER_NAMES = tuple(m.value for m in TrackerName)
 #: the trackers' names in reports
 TRACKER_LABELS = {"camshift": "CAMSHIFT + redetection (3.2.2)", "mil": "OpenCV MIL",
                   "csrt": "OpenCV CSRT", "kcf": "OpenCV KCF", "medianflow": "OpenCV MedianFlow",
-                  "mosse": "OpenCV MOSSE", "tld": "OpenCV TLD", "boosting": "OpenCV Boosting"}
+                  "mosse": "OpenCV MOSSE", "tld": "OpenCV TLD", "boosting": "OpenCV Boosting",
+                  "staple": "DCF + colour (ours, Staple-like)"}
 
 
 @dataclass(frozen=True)
@@ -187,8 +189,8 @@ class OpenCvTracker:
 
 
 def available_trackers() -> list[str]:
-    """The tracker names the installed OpenCV can run, the chapter's first."""
-    return ["camshift", *(n for n in _OPENCV if _opencv_constructor(n) is not None)]
+    """The tracker names the installed OpenCV can run, the chapter's first, ours second."""
+    return ["camshift", "staple", *(n for n in _OPENCV if _opencv_constructor(n) is not None)]
 
 
 def make_tracker(name: str | TrackerName, camshift: CamshiftParams | None = None) -> Tracker:
@@ -196,6 +198,10 @@ def make_tracker(name: str | TrackerName, camshift: CamshiftParams | None = None
     key = str(name).strip().lower()
     if key == "camshift":
         return CamshiftPeer(camshift)
+    if key == "staple":
+        from algorithms.tracking.staple import StapleTracker
+
+        return StapleTracker()
     if key not in _OPENCV:
         raise ValidationError(f"tracker {name!r}: expected one of {list(TRACKER_NAMES)}")
     return OpenCvTracker(key)

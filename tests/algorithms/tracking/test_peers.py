@@ -35,13 +35,15 @@ def _track(name: str, frames, truth):
     return t, updates
 
 
-@pytest.mark.parametrize("name", ["camshift", "mil"])  # in every OpenCV build
+@pytest.mark.parametrize("name", ["camshift", "staple", "mil"])  # in every OpenCV build
 def test_trackers_follow_a_walking_person_through_the_common_interface(name):
     frames, truth = _walk()
     t, updates = _track(name, frames, truth)
     assert t.name == name
     scores = otb_scores([u.box for u in updates], truth[1:])
     assert scores["precision_20px"] == 1.0 and scores["success_auc"] > 0.5, scores
+    if name == "staple":  # a sharp correlation peak on a clean walk
+        assert all(u.confidence is not None and u.confidence > 0.5 for u in updates)
     if name == "camshift":  # 1 - Bhattacharyya distance to the colour model
         assert all(u.confidence is not None and 0.5 < u.confidence <= 1 for u in updates)
         assert t.last is not None and t.last.box == updates[-1].box
@@ -57,7 +59,7 @@ def test_contrib_trackers_run_when_installed_and_say_how_to_install_them_otherwi
     with pytest.raises(MissingDependencyError, match="csrt") as err:
         make_tracker("csrt")
     assert CONTRIB_INSTALL in str(err.value)
-    assert available_trackers() == ["camshift"]
+    assert available_trackers() == ["camshift", "staple"]  # ours need no contrib module
 
 
 def test_names_errors_and_the_order_of_calls():
@@ -72,3 +74,23 @@ def test_names_errors_and_the_order_of_calls():
             make_tracker(name).update(frames[0])
     with pytest.raises(ValidationError, match="inside the 320x240 image"):
         make_tracker("mil").init(frames[0], truth[0].__class__(500, 500, 10, 10))
+
+
+def test_staple_reports_the_target_lost_while_it_is_gone_and_finds_it_again():
+    """The chapter's loss cue on top of the correlation filter: gone for 23 frames, the
+    target is reported lost within ``lost_frames`` and found within two frames of its return."""
+    from algorithms.tracking.staple import StapleTracker
+
+    rng = np.random.default_rng(2)
+    frames, truth = [], []
+    for k in range(60):
+        img = background(rng)
+        truth.append(None if 12 <= k < 35 else person(img, 100 + min(k, 12), 70))
+        frames.append(img)
+    t = StapleTracker()
+    t.init(frames[0], truth[0])
+    boxes = [t.update(f).box for f in frames[1:]]
+    gone = boxes[11:34]   # frames 12..34
+    assert all(b is None for b in gone[t.params.lost_frames:])
+    assert all(b is not None and b.iou(truth[k]) > 0.7 for k, b in
+               enumerate(boxes[36:], start=37))

@@ -1,0 +1,369 @@
+"""A correlation filter joined with a colour model: our addition beside the chapter's tracker.
+
+Not in the dissertation. The chapter's CAMSHIFT tracker (3.2.2) follows a colour histogram; on
+real footage it loses small, low-saturation people on grey ground (issue 23's measurements).
+This tracker keeps the colour idea and adds what the field found to hold there, after Staple
+(Bertinetto et al., CVPR 2016): a discriminative correlation filter (a multi-channel MOSSE/DCF,
+Bolme et al. 2010; Danelljan et al. 2014) on grey level and gradients, which is precise where
+colour is ambiguous, merged with a per-pixel colour likelihood of the target against its
+surroundings, which is robust to deformation where the template is not:
+
+``response = (1 - merge) * dcf + merge * colour``
+
+- **Search at native resolution** around the last position: the window is the target's box
+  grown by ``padding`` on each side, cut out of the full frame (border pixels replicated) and
+  resized so that its longer side is ``window_px``; small targets are therefore magnified,
+  never searched on a downscaled frame.
+- **Scale**: the filter is evaluated at ``scales`` (relative window sizes); a scale other than 1
+  must beat the others by ``scale_penalty``.
+- **Loss and redetection**: the peak-to-sidelobe ratio (PSR) of the filter response measures
+  confidence. Below ``psr_lost`` for ``lost_frames`` frames the target is reported lost (no
+  box) and the models stop learning; while lost, the search window is ``redetect_growth`` times
+  larger, and tracking resumes once the PSR is back above ``psr_found``.
+
+Frames are RGB ``uint8``; the class follows :class:`algorithms.tracking.peers.Tracker`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.checks import NON_NEGATIVE, POSITIVE, POSITIVE_INT, UNIT, Interval, validated
+from algorithms.errors import ValidationError
+from algorithms.tracking.camshift import CamshiftParams, bhattacharyya, hs_histogram
+from algorithms.tracking.peers import TrackerUpdate
+from algorithms.types import BoundingBox
+
+__all__ = ["StapleParams", "StapleTracker"]
+
+
+@dataclass(frozen=True)
+@validated(padding=POSITIVE, window_px=Interval(16, 512, integer=True),
+           output_sigma=POSITIVE, regularization=POSITIVE,
+           filter_rate=Interval(0.0, 1.0, low_open=True), colour_bins=Interval(2, 64, integer=True),
+           colour_rate=Interval(0.0, 1.0, low_open=True), merge=UNIT, inner_fraction=UNIT,
+           scales=POSITIVE, scale_penalty=Interval(0.0, 1.0, low_open=True),
+           scale_rate=UNIT, psr_lost=NON_NEGATIVE, psr_found=NON_NEGATIVE,
+           lost_frames=POSITIVE_INT, redetect_growth=Interval(1.0), min_side_px=POSITIVE,
+           warmup_frames=POSITIVE_INT, threshold_k=NON_NEGATIVE, threshold_floor=UNIT,
+           threshold_ceiling=UNIT)
+class StapleParams:
+    """Parameters of :class:`StapleTracker` (Staple's published values where it has them).
+
+    The others (``window_px``, ``filter_rate``, the PSR thresholds, ``lost_frames``) were
+    chosen on the calibration sequences only: ``otb_Crossing`` and ``uav123_person11`` of
+    ``../shared/data/tracking`` and the rendered ``pursuit-straight`` flight at seed 901 (about
+    ten settings tried; ``uav123_person11`` swings between 0.24 and 0.56 AUC with small changes,
+    so no setting was chased on it). Every other sequence is held out.
+
+    Attributes
+    ----------
+    padding : float
+        Search window = target size x (1 + padding) (Staple: about 2 on the mean side).
+    window_px : int
+        Longer side of the resampled search window (the filter's size).
+    output_sigma : float
+        Width of the filter's Gaussian target, as a fraction of the target's size (1/16).
+    regularization : float
+        Ridge term of the filter (1e-3).
+    filter_rate, colour_rate : float
+        Learning rates of the filter (Staple 0.01; 0.015 here) and of the colour histograms
+        (0.04).
+    colour_bins : int
+        Bins per RGB channel of the colour histograms (32).
+    merge : float
+        Weight of the colour response (0.3).
+    inner_fraction : float
+        The central part of the box whose pixels train the foreground histogram.
+    scales : tuple of float
+        Relative window sizes tried each frame.
+    scale_penalty : float
+        Factor on the response of a scale other than 1.
+    scale_rate : float
+        How far the box's size moves toward the best scale each frame.
+    psr_lost, psr_found : float
+        PSR below which a frame is weak, and above which a lost target is found again.
+    lost_frames : int
+        Consecutive weak frames before the target is reported lost.
+    redetect_growth : float
+        Growth of the search window while the target is lost.
+    min_side_px : float
+        Smallest box side kept by the scale update.
+    warmup_frames, threshold_k, threshold_floor, threshold_ceiling
+        The chapter's loss cue (3.2.2) on top: the Bhattacharyya distance of the box's
+        hue-saturation histogram to the first frame's; a frame is weak when it exceeds
+        ``mean + k * std`` of the distances seen while tracking, clipped to [floor, ceiling]
+        (the ceiling until ``warmup_frames`` distances are in). Table 3's CamshiftParams
+        values: 20, 3, 0.5, 0.7. Skipped for a target without saturated colour.
+    """
+
+    padding: float = 1.5
+    window_px: int = 64
+    output_sigma: float = 1 / 16
+    regularization: float = 1e-3
+    filter_rate: float = 0.015
+    colour_bins: int = 32
+    colour_rate: float = 0.04
+    merge: float = 0.3
+    inner_fraction: float = 0.8
+    scales: tuple[float, ...] = (0.96, 1.0, 1.04)
+    scale_penalty: float = 0.98
+    scale_rate: float = 0.6
+    psr_lost: float = 3.0
+    psr_found: float = 7.0
+    lost_frames: int = 10
+    redetect_growth: float = 2.0
+    min_side_px: float = 4.0
+    warmup_frames: int = 20
+    threshold_k: float = 3.0
+    threshold_floor: float = 0.5
+    threshold_ceiling: float = 0.7
+
+
+def _cosine_window(h: int, w: int) -> NDArray[np.float32]:
+    return np.outer(np.hanning(h), np.hanning(w)).astype(np.float32)
+
+
+def _gaussian_target(h: int, w: int, sigma: float) -> NDArray[np.complex64]:
+    ys = np.arange(h) - h // 2
+    xs = np.arange(w) - w // 2
+    g = np.exp(-0.5 * (ys[:, None] ** 2 + xs[None, :] ** 2) / sigma ** 2)
+    return np.fft.fft2(np.fft.ifftshift(g)).astype(np.complex64)
+
+
+#: unsigned gradient orientations of the dense oriented-gradient channels
+_ORIENTATIONS = 6
+
+
+def _features(patch: NDArray[np.uint8], window: NDArray[np.float32]) -> NDArray[np.float32]:
+    """Grey level and dense oriented gradients, tapered by the cosine window: (C, H, W).
+
+    The gradient magnitude is split between the two nearest of ``_ORIENTATIONS`` unsigned
+    orientations and each channel smoothed over about a HOG cell (Gaussian, sigma 1.5 px):
+    HOG's invariances without its cell grid, so the response keeps pixel resolution.
+    """
+    grey = cv2.cvtColor(patch, cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    mag = np.hypot(gx, gy)
+    ang = (np.arctan2(gy, gx) % np.pi) * (_ORIENTATIONS / np.pi)
+    lo = np.floor(ang).astype(np.int32) % _ORIENTATIONS
+    frac = ang - np.floor(ang)
+    chans = np.zeros((_ORIENTATIONS + 1, *grey.shape), np.float32)
+    chans[0] = grey - grey.mean()
+    hi = (lo + 1) % _ORIENTATIONS
+    for c in range(_ORIENTATIONS):
+        split = np.where(lo == c, mag * (1 - frac), 0) + np.where(hi == c, mag * frac, 0)
+        chans[1 + c] = cv2.GaussianBlur(split.astype(np.float32), (0, 0), 1.5)
+    norm = float(np.sqrt(np.mean(chans[1:] ** 2))) + 1e-6
+    chans[1:] /= norm
+    return chans * window[None]
+
+
+def _psr(response: NDArray[np.float32], peak: tuple[int, int]) -> float:
+    """Peak-to-sidelobe ratio, the sidelobe being all but an 11x11 area around the peak."""
+    y, x = peak
+    mask = np.ones(response.shape, bool)
+    mask[max(0, y - 5):y + 6, max(0, x - 5):x + 6] = False
+    side = response[mask]
+    sd = float(side.std())
+    return float((response[y, x] - side.mean()) / sd) if sd > 1e-9 else 0.0
+
+
+class StapleTracker:
+    """Correlation filter + colour likelihood tracker (module docstring)."""
+
+    name = "staple"
+
+    def __init__(self, params: StapleParams | None = None) -> None:
+        self.params = params or StapleParams()
+        self._started = False
+        self._centre = (0.0, 0.0)
+
+    # ------------------------------------------------------------------ geometry
+    def _window_size(self, growth: float = 1.0) -> tuple[float, float]:
+        p = self.params
+        return (self.w * (1 + p.padding) * growth, self.h * (1 + p.padding) * growth)
+
+    def _patch(self, rgb: NDArray[np.uint8], cx: float, cy: float, sw: float, sh: float
+               ) -> NDArray[np.uint8]:
+        """The window (sw x sh frame pixels around cx, cy), resampled to the filter's size.
+
+        The window's corner is rounded to whole pixels; :attr:`_centre` keeps the centre of
+        the window actually cut, to which the response's displacement refers.
+        """
+        fw, fh = self.fsize
+        hgt, wid = rgb.shape[:2]
+        x0, y0 = int(round(cx - sw / 2)), int(round(cy - sh / 2))
+        x1, y1 = x0 + max(2, int(round(sw))), y0 + max(2, int(round(sh)))
+        # a view of the frame (no copy), the border replicated only where the window leaves it
+        # (the centre is kept inside the frame, so the window always overlaps it)
+        cut = rgb[max(0, y0):min(hgt, y1), max(0, x0):min(wid, x1)]
+        pads = (max(0, -y0), max(0, y1 - hgt), max(0, -x0), max(0, x1 - wid))
+        if any(pads):
+            cut = np.asarray(cv2.copyMakeBorder(cut, *pads, cv2.BORDER_REPLICATE), np.uint8)
+        self._centre = ((x0 + x1) / 2, (y0 + y1) / 2)
+        interp = cv2.INTER_AREA if sw > fw else cv2.INTER_LINEAR
+        return np.asarray(cv2.resize(cut, (fw, fh), interpolation=interp), np.uint8)
+
+    # ------------------------------------------------------------------ models
+    def _colour_index(self, patch: NDArray[np.uint8]) -> NDArray[np.int32]:
+        b = self.params.colour_bins
+        q = (patch.astype(np.int32) * b) >> 8
+        return (q[..., 0] * b + q[..., 1]) * b + q[..., 2]
+
+    def _colour_hists(self, patch: NDArray[np.uint8]) -> tuple[NDArray[np.float64],
+                                                               NDArray[np.float64]]:
+        p = self.params
+        fh, fw = patch.shape[:2]
+        idx = self._colour_index(patch)
+        tw, th = self.tsize
+        inner = np.zeros((fh, fw), bool)
+        iw, ih = max(1, int(tw * p.inner_fraction)), max(1, int(th * p.inner_fraction))
+        inner[fh // 2 - ih // 2:fh // 2 - ih // 2 + ih, fw // 2 - iw // 2:fw // 2 - iw // 2 + iw] \
+            = True
+        box = np.zeros((fh, fw), bool)
+        bw, bh = max(1, int(tw)), max(1, int(th))
+        box[fh // 2 - bh // 2:fh // 2 - bh // 2 + bh, fw // 2 - bw // 2:fw // 2 - bw // 2 + bw] \
+            = True
+        n = p.colour_bins ** 3
+        fg = np.bincount(idx[inner], minlength=n).astype(np.float64)
+        bg = np.bincount(idx[~box], minlength=n).astype(np.float64)
+        return fg / max(1.0, fg.sum()), bg / max(1.0, bg.sum())
+
+    def _train(self, patch: NDArray[np.uint8], rate: float) -> None:
+        p = self.params
+        x = np.fft.fft2(_features(patch, self.cos))
+        num = self.y[None] * np.conj(x)
+        den = np.sum(x * np.conj(x), axis=0).real
+        fg, bg = self._colour_hists(patch)
+        if rate >= 1.0:
+            self.num, self.den, self.fg, self.bg = num, den, fg, bg
+            return
+        self.num = (1 - rate) * self.num + rate * num
+        self.den = (1 - rate) * self.den + rate * den
+        cr = p.colour_rate
+        self.fg = (1 - cr) * self.fg + cr * fg
+        self.bg = (1 - cr) * self.bg + cr * bg
+
+    def _dcf_response(self, patch: NDArray[np.uint8]) -> NDArray[np.float32]:
+        z = np.fft.fft2(_features(patch, self.cos))
+        r = np.fft.ifft2(np.sum(self.num * z, axis=0) / (self.den + self.params.regularization))
+        return np.fft.fftshift(r.real).astype(np.float32)
+
+    def _colour_response(self, patch: NDArray[np.uint8]) -> NDArray[np.float32]:
+        idx = self._colour_index(patch)
+        f, b = self.fg[idx], self.bg[idx]
+        like = np.where(f + b > 0, f / np.maximum(f + b, 1e-12), 0.5).astype(np.float32)
+        tw, th = self.tsize
+        return np.asarray(cv2.boxFilter(like, -1, (max(1, int(round(tw))),
+                                                  max(1, int(round(th)))),
+                                        normalize=True, borderType=cv2.BORDER_CONSTANT),
+                          np.float32)
+
+    # ------------------------------------------------------------------ interface
+    def init(self, rgb: NDArray[np.uint8], box: BoundingBox) -> None:
+        """Learn the filter and the colour model on the first frame."""
+        p = self.params
+        hgt, wid = rgb.shape[:2]
+        if box.w < 2 or box.h < 2 or box.clip(wid, hgt).area < 0.5 * box.area:
+            raise ValidationError(f"initial box {box}: expected at least 2x2 pixels, mostly "
+                                  f"inside the {wid}x{hgt} image")
+        self.cx, self.cy = box.center
+        self.w, self.h = float(box.w), float(box.h)
+        sw, sh = self._window_size()
+        k = p.window_px / max(sw, sh)
+        self.fsize = (max(8, int(round(sw * k))) // 2 * 2, max(8, int(round(sh * k))) // 2 * 2)
+        fw, fh = self.fsize
+        self.k = fw / sw  # feature pixels per frame pixel
+        self.tsize = (self.w * self.k, self.h * fh / sh)
+        self.cos = _cosine_window(fh, fw)
+        sigma = p.output_sigma * float(np.sqrt(self.tsize[0] * self.tsize[1]))
+        self.y = _gaussian_target(fh, fw, max(sigma, 0.5))
+        self._train(self._patch(rgb, self.cx, self.cy, sw, sh), 1.0)
+        self._hs = CamshiftParams()
+        self.hs_model = self._box_hist(rgb)
+        self.distances: list[float] = []
+        self.distance = 0.0
+        self.weak = 0
+        self.lost = False
+        self.psr = float("inf")
+        self._started = True
+
+    def update(self, rgb: NDArray[np.uint8]) -> TrackerUpdate:
+        """Track into the next frame (a :class:`~algorithms.tracking.peers.TrackerUpdate`)."""
+        if not self._started:
+            raise ValidationError("StapleTracker: update() before init()")
+        p = self.params
+        hgt, wid = rgb.shape[:2]
+        growth = p.redetect_growth if self.lost else 1.0
+        best = None
+        for s in p.scales if not self.lost else (1.0,):
+            sw, sh = self._window_size(growth * s)
+            patch = self._patch(rgb, self.cx, self.cy, sw, sh)
+            r = (1 - p.merge) * self._dcf_response(patch) + p.merge * self._colour_response(patch)
+            score = float(r.max()) * (1.0 if s == 1.0 else p.scale_penalty)
+            if best is None or score > best[0]:
+                best = (score, s, r, sw, sh, self._centre)
+        assert best is not None
+        _, s, r, sw, sh, (wcx, wcy) = best
+        fh, fw = r.shape
+        py, px = np.unravel_index(int(np.argmax(r)), r.shape)
+        self.psr = _psr(r, (int(py), int(px)))
+        scale_x, scale_y = sw / fw, sh / fh
+        ncx = wcx + (px - fw // 2) * scale_x
+        ncy = wcy + (py - fh // 2) * scale_y
+        if self.lost:  # follow the best peak, report a box once it is strong again
+            self.cx, self.cy = float(np.clip(ncx, 0, wid)), float(np.clip(ncy, 0, hgt))
+            if self.psr >= p.psr_found and not self._colour_lost(rgb):
+                self.lost, self.weak = False, 0
+            return TrackerUpdate(None if self.lost else self._box(), None)
+        self.cx, self.cy = float(np.clip(ncx, 0, wid)), float(np.clip(ncy, 0, hgt))
+        if s != 1.0:
+            f = 1 + p.scale_rate * (s - 1)
+            self.w = max(p.min_side_px, self.w * f)
+            self.h = max(p.min_side_px, self.h * f)
+        weak = self.psr < p.psr_lost or self._colour_lost(rgb)
+        self.weak = self.weak + 1 if weak else 0
+        if self.weak >= p.lost_frames:
+            self.lost = True
+            return TrackerUpdate(None, None)
+        sw, sh = self._window_size()
+        self._train(self._patch(rgb, self.cx, self.cy, sw, sh), p.filter_rate)
+        conf = float(min(1.0, self.psr / (2 * p.psr_found)))
+        return TrackerUpdate(self._box(), conf)
+
+    def _box_hist(self, rgb: NDArray[np.uint8]) -> NDArray[np.float32] | None:
+        b = self._box().clip(rgb.shape[1], rgb.shape[0])
+        x0, y0 = int(b.x), int(b.y)
+        x1, y1 = int(np.ceil(b.x + b.w)), int(np.ceil(b.y + b.h))
+        if x1 - x0 < 2 or y1 - y0 < 2:
+            return None
+        hsv = cv2.cvtColor(rgb[y0:y1, x0:x1], cv2.COLOR_RGB2HSV)
+        hist = hs_histogram(np.asarray(hsv, np.uint8), None, self._hs)
+        return hist if float(hist.sum()) > 0 else None
+
+    def _colour_lost(self, rgb: NDArray[np.uint8]) -> bool:
+        """The chapter's cue: the box's colours far from the first frame's (adaptive)."""
+        p = self.params
+        if self.hs_model is None:  # a grey target: no hue to compare
+            return False
+        h = self._box_hist(rgb)
+        self.distance = 1.0 if h is None else bhattacharyya(self.hs_model, h)
+        d = self.distances
+        thr = p.threshold_ceiling
+        if len(d) >= p.warmup_frames:
+            thr = float(np.clip(np.mean(d) + p.threshold_k * np.std(d), p.threshold_floor,
+                                p.threshold_ceiling))
+        if self.distance > thr:
+            return True
+        if not self.lost:
+            d.append(self.distance)
+        return False
+
+    def _box(self) -> BoundingBox:
+        return BoundingBox(self.cx - self.w / 2, self.cy - self.h / 2, self.w, self.h)
