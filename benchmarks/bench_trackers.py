@@ -52,7 +52,8 @@ WARM_FRAMES = 5
 #: the inputs our own tracker's free parameters were chosen on (``algorithms.tracking.staple``);
 #: the table marks them and gives the mean over the others (held out) apart
 CALIBRATION = ("otb_Crossing", "uav123_person11", "rendered pursuit-straight seed 901",
-               "rendered pursuit-straight seed 905")
+               "rendered pursuit-straight seed 905", "rendered pursuit-occlusion seed 902",
+               "rendered pursuit-outdoor-park seed 903")
 #: report labels
 LABELS = {**TRACKER_LABELS, "camshift": "CAMSHIFT + redetection (ours, 3.2.2)",
           "camshift-tutorial": "OpenCV CamShift (tutorial loop)"}
@@ -184,7 +185,8 @@ def main() -> None:
                     "folder of --data holding groundtruth_rect.txt)")
     ap.add_argument("--frames", type=int, help="use the first N frames of each sequence")
     ap.add_argument("--rendered", default="pursuit-straight:901,pursuit-occlusion:902,"
-                    "pursuit-outdoor-park:903",
+                    "pursuit-outdoor-park:903,pursuit-occlusion:906,pursuit-outdoor-park:907,"
+                    "pursuit-indoor-room:908",
                     help="rendered flights SCENARIO:SEED,... ('' for none)")
     ap.add_argument("--trackers", help="comma-separated tracker names (default: every one "
                     "the installed OpenCV offers, and camshift-tutorial)")

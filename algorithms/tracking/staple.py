@@ -34,7 +34,14 @@ from numpy.typing import NDArray
 
 from algorithms.checks import NON_NEGATIVE, POSITIVE, POSITIVE_INT, UNIT, Interval, validated
 from algorithms.errors import ValidationError
-from algorithms.tracking.camshift import CamshiftParams, bhattacharyya, hs_histogram
+from algorithms.tracking.camshift import (
+    CamshiftParams,
+    _backprojection,
+    background_weighted,
+    bhattacharyya,
+    hs_histogram,
+    redetection_candidates,
+)
 from algorithms.tracking.peers import TrackerUpdate
 from algorithms.types import BoundingBox
 
@@ -56,9 +63,11 @@ class StapleParams:
 
     The others (``window_px``, ``filter_rate``, the PSR thresholds, ``lost_frames``) were
     chosen on the calibration sequences only: ``otb_Crossing`` and ``uav123_person11`` of
-    ``../shared/data/tracking`` and the rendered ``pursuit-straight`` flight at seed 901 (about
-    ten settings tried; ``uav123_person11`` swings between 0.24 and 0.56 AUC with small changes,
-    so no setting was chased on it). Every other sequence is held out.
+    ``../shared/data/tracking``, the rendered ``pursuit-straight`` flights at seeds 901 and 905,
+    and (for the whole-frame redetection) ``pursuit-occlusion`` 902 and ``pursuit-outdoor-park``
+    903; about ten settings tried (``uav123_person11`` swings between 0.24 and 0.56 AUC with
+    small changes, so no setting was chased on it). Every other input is held out
+    (``benchmarks/bench_trackers.py`` marks the calibration rows).
 
     Attributes
     ----------
@@ -287,6 +296,12 @@ class StapleTracker:
         self._train(self._patch(rgb, self.cx, self.cy, sw, sh), 1.0)
         self._hs = CamshiftParams()
         self.hs_model = self._box_hist(rgb)
+        self.bp_model = None
+        if self.hs_model is not None:  # the chapter's background-weighted model, to redetect
+            b = self._box().clip(wid, hgt)
+            ib = (int(b.x), int(b.y), max(2, int(b.w)), max(2, int(b.h)))
+            hsv = np.asarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV), np.uint8)
+            self.bp_model = background_weighted(hsv, ib, self.hs_model, self._hs)
         self.distances: list[float] = []
         self.distance = 0.0
         self.weak = 0
@@ -305,7 +320,7 @@ class StapleTracker:
         for s in p.scales if not self.lost else (1.0,):
             sw, sh = self._window_size(growth * s)
             patch = self._patch(rgb, self.cx, self.cy, sw, sh)
-            r = (1 - p.merge) * self._dcf_response(patch) + p.merge * self._colour_response(patch)
+            r = self._merged_response(patch)
             score = float(r.max()) * (1.0 if s == 1.0 else p.scale_penalty)
             if best is None or score > best[0]:
                 best = (score, s, r, sw, sh, self._centre)
@@ -320,6 +335,8 @@ class StapleTracker:
         if self.lost:  # follow the best peak, report a box once it is strong again
             self.cx, self.cy = float(np.clip(ncx, 0, wid)), float(np.clip(ncy, 0, hgt))
             if self.psr >= p.psr_found and not self._colour_lost(rgb):
+                self.lost, self.weak = False, 0
+            elif self._redetect(rgb):
                 self.lost, self.weak = False, 0
             return TrackerUpdate(None if self.lost else self._box(), None)
         self.cx, self.cy = float(np.clip(ncx, 0, wid)), float(np.clip(ncy, 0, hgt))
@@ -364,6 +381,40 @@ class StapleTracker:
         if not self.lost:
             d.append(self.distance)
         return False
+
+    def _redetect(self, rgb: NDArray[np.uint8]) -> bool:
+        """The chapter's redetection (3.2.2) over the whole frame, confirmed by the filter.
+
+        Candidates are the regions of the colour back-projection whose histogram is within
+        the colour threshold of the model (nearest first); the first at which the filter's
+        response has a PSR of at least ``psr_found`` is taken and tracking resumes there.
+        """
+        p = self.params
+        if self.bp_model is None or self.hs_model is None:
+            return False
+        hsv = np.asarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV), np.uint8)
+        bp = _backprojection(hsv, self.bp_model, self._hs)
+        scored = []
+        for x, y, w, h in redetection_candidates(bp, self._hs):
+            hist = hs_histogram(hsv[y:y + h, x:x + w], None, self._hs)
+            d = bhattacharyya(self.hs_model, hist)
+            if d <= p.threshold_ceiling:
+                scored.append((d, x + w / 2, y + h / 2))
+        for _, cx, cy in sorted(scored)[:3]:
+            sw, sh = self._window_size()
+            r = self._merged_response(self._patch(rgb, cx, cy, sw, sh))
+            fh, fw = r.shape
+            py, px = np.unravel_index(int(np.argmax(r)), r.shape)
+            if _psr(r, (int(py), int(px))) >= p.psr_found:
+                wcx, wcy = self._centre
+                self.cx = float(np.clip(wcx + (px - fw // 2) * sw / fw, 0, rgb.shape[1]))
+                self.cy = float(np.clip(wcy + (py - fh // 2) * sh / fh, 0, rgb.shape[0]))
+                return True
+        return False
+
+    def _merged_response(self, patch: NDArray[np.uint8]) -> NDArray[np.float32]:
+        m = self.params.merge
+        return (1 - m) * self._dcf_response(patch) + m * self._colour_response(patch)
 
     def _box(self) -> BoundingBox:
         return BoundingBox(self.cx - self.w / 2, self.cy - self.h / 2, self.w, self.h)
