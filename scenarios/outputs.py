@@ -179,6 +179,21 @@ def _lock(path: Path, option: str, target: Path) -> int:
         os.close(fd)
 
 
+def _writable_parent(target: Path, option: str) -> Path:
+    """``target``'s parent folder, created if need be; raise unless it can be written."""
+    parent = target.parent
+    if parent.exists() and not parent.is_dir():
+        raise OutputFolderError(f"{option} {target}: {parent} is a file, not a folder")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputFolderError(f"{option} {target}: cannot create {parent} "
+                                f"({exc.strerror})") from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputFolderError(f"{option} {target}: {parent} is not writable")
+    return parent
+
+
 @contextlib.contextmanager
 def claim_output(path: str | os.PathLike[str], command: str, *, identity: Any = None,
                  force: bool = False, inputs: Iterable[str | os.PathLike[str] | None] = (),
@@ -208,16 +223,7 @@ def claim_output(path: str | os.PathLike[str], command: str, *, identity: Any = 
         Where the rule above forbids writing ``path``, or another command is writing it.
     """
     target = Path(path)
-    parent = target.parent
-    if parent.exists() and not parent.is_dir():
-        raise OutputFolderError(f"{option} {target}: {parent} is a file, not a folder")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputFolderError(f"{option} {target}: cannot create {parent} "
-                                f"({exc.strerror})") from None
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputFolderError(f"{option} {target}: {parent} is not writable")
+    parent = _writable_parent(target, option)
     lock = parent / f".{target.name}.lock"
     fd = _lock(lock, option, target)
     try:
@@ -286,14 +292,5 @@ def check_output_file(path: str | os.PathLike[str], command: str, *,
                                     "changed)")
         if not os.access(target, os.W_OK):
             raise OutputFolderError(f"{option} {target}: is not writable")
-    parent = target.parent
-    if parent.exists() and not parent.is_dir():
-        raise OutputFolderError(f"{option} {target}: {parent} is a file, not a folder")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputFolderError(f"{option} {target}: cannot create {parent} "
-                                f"({exc.strerror})") from None
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputFolderError(f"{option} {target}: {parent} is not writable")
+    _writable_parent(target, option)
     return target

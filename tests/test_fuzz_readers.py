@@ -74,14 +74,24 @@ def _png(path: Path, shape=(8, 8, 3), dtype=np.uint8) -> None:
 # --- recordings ---------------------------------------------------------------------------------
 
 
+def _text_reader(name: str) -> Callable[[Path], object]:
+    from recordings.pursuit_truth import read_pursuit_truth
+    from recordings.tum import read_tum_trajectory
+    from recordings.video import read_timestamps
+
+    return {"groundtruth.txt": read_tum_trajectory, "truth.csv": read_pursuit_truth,
+            "a.timestamps.txt": read_timestamps}[name]
+
+
+@pytest.mark.parametrize("name", ["groundtruth.txt", "truth.csv", "a.timestamps.txt"],
+                         ids=["tum_trajectory", "pursuit_truth", "video_time_stamps"])
 @SETTINGS
 @given(data=ANY)
-def test_tum_trajectory(data):
-    from recordings.tum import read_tum_trajectory
-
+def test_one_file_text_readers(name, data):
+    """TUM trajectories, pursuit truth CSV and video time stamps: one file each."""
     with _folder() as d:
-        (d / "groundtruth.txt").write_bytes(data)
-        _typed_or_testbed_error(lambda: read_tum_trajectory(d / "groundtruth.txt"))
+        (d / name).write_bytes(data)
+        _typed_or_testbed_error(lambda: _text_reader(name)(d / name))
 
 
 @SETTINGS
@@ -151,26 +161,6 @@ def test_mavlink_log(cut, flips, noise):
     with _folder() as d:
         (d / "f.tlog").write_bytes(bytes(data) + noise)
         _typed_or_testbed_error(lambda: read_mavlink_navdata(d / "f.tlog"))
-
-
-@SETTINGS
-@given(data=ANY)
-def test_pursuit_truth(data):
-    from recordings.pursuit_truth import read_pursuit_truth
-
-    with _folder() as d:
-        (d / "truth.csv").write_bytes(data)
-        _typed_or_testbed_error(lambda: read_pursuit_truth(d / "truth.csv"))
-
-
-@SETTINGS
-@given(data=ANY)
-def test_video_time_stamps(data):
-    from recordings.video import read_timestamps
-
-    with _folder() as d:
-        (d / "a.timestamps.txt").write_bytes(data)
-        _typed_or_testbed_error(lambda: read_timestamps(d / "a.timestamps.txt"))
 
 
 @pytest.fixture(scope="module")
