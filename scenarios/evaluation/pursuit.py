@@ -6,6 +6,7 @@ Shared by the pursuit scenarios, Experiment I, the parameter fit and ``testbed p
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,8 +16,9 @@ import yaml
 
 from algorithms.localization.joint_ekf import CameraMount, JointEkfParams, undistort_box
 from algorithms.localization.replay import METHODS, LocalizationRun, replay, rmse
-from algorithms.tracking.camshift import CamshiftParams, CamshiftTracker, TrackResult
+from algorithms.tracking.camshift import CamshiftParams, Phase, TrackResult
 from algorithms.tracking.evaluation import experiment_iv_rates, otb_scores
+from algorithms.tracking.peers import Tracker, TrackerName, make_tracker
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
 from scenarios import PARAMS_DIR
 from scenarios.config import ConfigError, build, read_yaml_mapping
@@ -69,10 +71,17 @@ def mount_for(intrinsics: CameraIntrinsics,
 
 @dataclass
 class TrackedFlight:
-    """Runs the tracker over frames as they come and keeps what the evaluation needs."""
+    """Runs the tracker over frames as they come and keeps what the evaluation needs.
+
+    ``name`` picks the tracker (:mod:`algorithms.tracking.peers`; the chapter's by default).
+    Each frame's :class:`TrackResult` is the chapter tracker's own; another tracker's is built
+    from its answer: phase ``tracking`` with a box, ``redetecting`` without, no distance and a
+    NaN threshold.
+    """
 
     params: CamshiftParams = field(default_factory=CamshiftParams)
-    tracker: CamshiftTracker | None = None
+    name: TrackerName = TrackerName.CAMSHIFT
+    tracker: Tracker | None = None
     t_s: list[float] = field(default_factory=list)
     boxes: list[BoundingBox | None] = field(default_factory=list)
     results: list[TrackResult | None] = field(default_factory=list)
@@ -85,11 +94,17 @@ class TrackedFlight:
                 self.boxes.append(None)
                 self.results.append(None)
                 return None
-            self.tracker = CamshiftTracker(rgb, init_box, self.params)
+            self.tracker = make_tracker(self.name, self.params)
+            self.tracker.init(rgb, init_box)
             self.boxes.append(init_box)
             self.results.append(None)
             return None
-        r = self.tracker.step(rgb)
+        t0 = time.perf_counter()
+        u = self.tracker.update(rgb)
+        ms = 1000 * (time.perf_counter() - t0)
+        r = getattr(self.tracker, "last", None) or TrackResult(
+            Phase.TRACKING if u.box is not None else Phase.REDETECTING, u.box, None,
+            float("nan"), ms)
         self.boxes.append(r.box)
         self.results.append(r)
         return r

@@ -18,6 +18,7 @@ import numpy as np
 
 from algorithms.checks import NON_NEGATIVE_INT, validated
 from algorithms.tracking.camshift import CamshiftParams
+from algorithms.tracking.peers import TrackerName
 from algorithms.types import navdata_array
 from recordings.mavlink import DEFAULT_START_UNIX_S, read_mavlink_navdata
 from recordings.navdata_csv import read_navdata_csv
@@ -98,10 +99,14 @@ class PursuitConfig:
     sample_frames : int
         Frames drawn with their truth box in ``frames.png``.
     evaluate : bool
-        Run the algorithms: the CAMSHIFT tracker on the rendered frames (initialised from the
+        Run the algorithms: the tracker on the rendered frames (initialised from the
         truth box of the first frame where the target is fully visible, as a user would draw
         it), and the joint EKF and both baselines on its boxes (box mode: on the sensor's).
+    tracker_name : TrackerName
+        The tracker (:mod:`algorithms.tracking.peers`): the chapter's CAMSHIFT tracker by
+        default, ``staple`` (ours) or one of OpenCV's.
     tracker : CamshiftParams
+        The chapter tracker's parameters (3.2.2).
     ekf_params : str
         Parameter file of the filters; ``default`` is the fitted file shipped in
         ``scenarios/params/joint_ekf.yaml``.
@@ -112,6 +117,7 @@ class PursuitConfig:
     record: bool = True
     sample_frames: int = 4
     evaluate: bool = True
+    tracker_name: TrackerName = TrackerName.CAMSHIFT
     tracker: CamshiftParams = field(default_factory=CamshiftParams)
     ekf_params: str = "default"
 
@@ -153,7 +159,7 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     samples: list = []
     from scenarios.evaluation.pursuit import TrackedFlight
 
-    tracked = TrackedFlight(config.tracker)
+    tracked = TrackedFlight(config.tracker, config.tracker_name)
     do_track = config.evaluate and config.mode is PursuitMode.RENDERED
 
     def on_frame(fr: object) -> None:
