@@ -8,9 +8,9 @@ Run: ``python benchmarks/bench_pursuit_algorithms.py [--seconds 20] [--repeats 3
   ``--repeats`` passes; median ms per frame (the tracker's own clock) in the tracking and in the
   redetection phase over all timed passes (goal: <= 2 ms and <= 10 ms; dissertation 16 / 41 ms
   on a 2.26 GHz Core i3). On the same frames, whole passes of our tracker and of OpenCV's
-  CamShift tutorial loop (``bench_tracker.OpenCvCamshift``; no redetection) are timed with
+  CamShift tutorial loop (``bench_trackers.TutorialCamshift``; no redetection) are timed with
   ``_report.median_times`` (passes interleaved), with the fraction of target-visible frames
-  each tracks at IoU >= 0.5. Real sequences and OpenCV's MIL tracker: ``bench_tracker.py``.
+  each tracks at IoU >= 0.5. Real sequences and OpenCV's trackers: ``bench_trackers.py``.
 - Joint EKF: one predict (a navdata sample) + one update (a box) through a fresh filter, ``n``
   pairs per pass, one warm-up pass then ``--repeats`` passes (``_report.median_time``):
   the median over the timed passes' calls of each pair's time (the goal's figure: <= 100 us),
@@ -34,7 +34,7 @@ from _report import (
     median_times,
     summary_row,
 )
-from bench_tracker import OpenCvCamshift
+from bench_trackers import TutorialCamshift
 
 from algorithms.localization.filterpy_ekf import FilterpyJointEkf
 from algorithms.localization.joint_ekf import CameraMount, JointEkf, JointEkfParams
@@ -74,8 +74,8 @@ def tracker_timing(seconds: float, repeats: int) -> dict:
                 (tracking if r.phase.value == "tracking" else redetect).append(r.elapsed_ms)
     t = median_times({"ours": (lambda t: [t.step(rgb).box for rgb in images],
                                lambda: CamshiftTracker(frames[0][0], frames[0][1])),
-                      "peer": (lambda t: [t.step(rgb) for rgb in images],
-                               lambda: OpenCvCamshift(frames[0][0], frames[0][1]))}, repeats)
+                      "peer": (lambda t: [t.update(rgb).box for rgb in images],
+                               lambda: _tutorial(frames[0][0], frames[0][1]))}, repeats)
     ours, peer = t["ours"], t["peer"]
     n = len(images)
     return {"frames": len(frames), "image": "640x480", "repeats": repeats, "warmup": 1,
@@ -87,6 +87,12 @@ def tracker_timing(seconds: float, repeats: int) -> dict:
             "opencv_camshift_pass_ms_per_frame": round(1000 * peer.median_s / n, 3),
             "ours_correct_fraction": round(_correct(ours.result, truth), 3),
             "opencv_camshift_correct_fraction": round(_correct(peer.result, truth), 3)}
+
+
+def _tutorial(rgb: np.ndarray, box: BoundingBox) -> TutorialCamshift:
+    t = TutorialCamshift()
+    t.init(rgb, box)
+    return t
 
 
 def ekf_timing(cls: type, repeats: int, n: int = 2000) -> dict:
