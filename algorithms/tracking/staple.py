@@ -141,7 +141,7 @@ def _gaussian_target(h: int, w: int, sigma: float) -> NDArray[np.complex64]:
     ys = np.arange(h) - h // 2
     xs = np.arange(w) - w // 2
     g = np.exp(-0.5 * (ys[:, None] ** 2 + xs[None, :] ** 2) / sigma ** 2)
-    return np.fft.fft2(np.fft.ifftshift(g)).astype(np.complex64)
+    return np.fft.rfft2(np.fft.ifftshift(g)).astype(np.complex64)
 
 
 #: unsigned gradient orientations of the dense oriented-gradient channels
@@ -162,14 +162,13 @@ def _features(patch: NDArray[np.uint8], window: NDArray[np.float32]) -> NDArray[
     ang = (np.arctan2(gy, gx) % np.pi) * (_ORIENTATIONS / np.pi)
     lo = np.floor(ang).astype(np.int32) % _ORIENTATIONS
     frac = ang - np.floor(ang)
-    chans = np.zeros((_ORIENTATIONS + 1, *grey.shape), np.float32)
-    chans[0] = grey - grey.mean()
     hi = (lo + 1) % _ORIENTATIONS
-    for c in range(_ORIENTATIONS):
-        split = np.where(lo == c, mag * (1 - frac), 0) + np.where(hi == c, mag * frac, 0)
-        chans[1 + c] = cv2.GaussianBlur(split.astype(np.float32), (0, 0), 1.5)
-    norm = float(np.sqrt(np.mean(chans[1:] ** 2))) + 1e-6
-    chans[1:] /= norm
+    split = np.zeros((*grey.shape, _ORIENTATIONS), np.float32)  # lo != hi: two distinct bins
+    np.put_along_axis(split, lo[..., None], (mag * (1 - frac))[..., None], axis=2)
+    np.put_along_axis(split, hi[..., None], (mag * frac)[..., None], axis=2)
+    oriented = np.asarray(cv2.GaussianBlur(split, (0, 0), 1.5), np.float32)
+    oriented /= float(np.sqrt(np.mean(oriented ** 2))) + 1e-6
+    chans = np.concatenate([(grey - grey.mean())[None], np.moveaxis(oriented, 2, 0)])
     return chans * window[None]
 
 
@@ -246,7 +245,7 @@ class StapleTracker:
 
     def _train(self, patch: NDArray[np.uint8], rate: float) -> None:
         p = self.params
-        x = np.fft.fft2(_features(patch, self.cos))
+        x = np.fft.rfft2(_features(patch, self.cos))
         num = self.y[None] * np.conj(x)
         den = np.sum(x * np.conj(x), axis=0).real
         fg, bg = self._colour_hists(patch)
@@ -260,9 +259,10 @@ class StapleTracker:
         self.bg = (1 - cr) * self.bg + cr * bg
 
     def _dcf_response(self, patch: NDArray[np.uint8]) -> NDArray[np.float32]:
-        z = np.fft.fft2(_features(patch, self.cos))
-        r = np.fft.ifft2(np.sum(self.num * z, axis=0) / (self.den + self.params.regularization))
-        return np.fft.fftshift(r.real).astype(np.float32)
+        z = np.fft.rfft2(_features(patch, self.cos))
+        r = np.fft.irfft2(np.sum(self.num * z, axis=0) / (self.den + self.params.regularization),
+                          s=z.shape[1:2] + (self.fsize[0],))
+        return np.fft.fftshift(r).astype(np.float32)
 
     def _colour_response(self, patch: NDArray[np.uint8]) -> NDArray[np.float32]:
         idx = self._colour_index(patch)
