@@ -210,10 +210,15 @@ class StapleTracker:
         x1, y1 = x0 + max(2, int(round(sw))), y0 + max(2, int(round(sh)))
         # a view of the frame (no copy), the border replicated only where the window leaves it
         # (the centre is kept inside the frame, so the window always overlaps it)
-        cut = rgb[max(0, y0):min(hgt, y1), max(0, x0):min(wid, x1)]
-        pads = (max(0, -y0), max(0, y1 - hgt), max(0, -x0), max(0, x1 - wid))
-        if any(pads):
-            cut = np.asarray(cv2.copyMakeBorder(cut, *pads, cv2.BORDER_REPLICATE), np.uint8)
+        # a window many times the filter's size is first thinned to every step-th pixel (a
+        # view), so that the area resampling costs about the filter's size, not the window's
+        step = max(1, int(min(sw / fw, sh / fh) / 2))
+        cut = rgb[max(0, y0):min(hgt, y1):step, max(0, x0):min(wid, x1):step]
+        top, bottom, left, right = (-(-v // step) for v in (max(0, -y0), max(0, y1 - hgt),
+                                                             max(0, -x0), max(0, x1 - wid)))
+        if top or bottom or left or right:
+            cut = np.asarray(cv2.copyMakeBorder(cut, top, bottom, left, right,
+                                                cv2.BORDER_REPLICATE), np.uint8)
         self._centre = ((x0 + x1) / 2, (y0 + y1) / 2)
         interp = cv2.INTER_AREA if sw > fw else cv2.INTER_LINEAR
         return np.asarray(cv2.resize(cut, (fw, fh), interpolation=interp), np.uint8)
