@@ -6,7 +6,7 @@ short on them), so the bar is asserted on seeds 4, 5 and 6, which nobody had run
 tests were written. Method B's bar (85-115 % of the true count, F1 >= 0.68) is asserted: met
 on seeds 4 and 6, not on seed 5's set 1 (a strict xfail below). Methods A, C and D get
 regression guards at the levels measured on seed 4, labelled as such:
-method C's part of the bar is not met (see the README's mango section), and the issue sets no
+method C's part of the bar is not met (see docs/results/counting.md), and the issue sets no
 bar for A and D.
 """
 
