@@ -130,3 +130,22 @@ def test_pursue_with_another_tracker_scores_it_and_keeps_the_chapters_as_a_peer(
     assert phases[0] == "init" and set(phases[1:]) <= {"tracking", "lost"}
     assert main(["pursue", str(seq), "--tracker", "siamese", "--out", str(tmp_path / "x")]) == 2
     assert "tracker_name: expected one of" in capsys.readouterr().err
+
+
+def test_the_pursuit_evaluation_runs_any_tracker_of_the_interface():
+    """TrackedFlight (the rendered-pursuit runner's tracker) with another tracker: its answers
+    become TrackResults (tracking with a box, redetecting without, no distance)."""
+    from algorithms.tracking.peers import TrackerName
+    from scenarios.evaluation.pursuit import TrackedFlight
+    from tests.algorithms.tracking.test_peers import _walk
+
+    frames, truth = _walk(6)
+    for name in (TrackerName.STAPLE, TrackerName.MIL):
+        flight = TrackedFlight(name=name)
+        assert flight.add(0.0, frames[0], None) is None            # no box yet: not started
+        results = [flight.add(0.1 * k, f, truth[0]) for k, f in enumerate(frames, start=1)]
+        assert results[0] is None and flight.boxes[1] == truth[0]  # initialised
+        for r in results[1:]:
+            assert r.phase.value == "tracking" and r.box is not None and r.distance is None
+            assert r.elapsed_ms >= 0
+        assert flight.timing()["tracking_ms_median"] is not None

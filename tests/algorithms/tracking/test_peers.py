@@ -94,3 +94,4 @@ def test_staple_reports_the_target_lost_while_it_is_gone_and_finds_it_again():
     assert all(b is None for b in gone[t.params.lost_frames:])
     assert all(b is not None and b.iou(truth[k]) > 0.7 for k, b in
                enumerate(boxes[36:], start=37))
+
