@@ -37,6 +37,7 @@ from algorithms.errors import ValidationError
 from algorithms.tracking.camshift import (
     CamshiftParams,
     _backprojection,
+    _int_box,
     background_weighted,
     bhattacharyya,
     hs_histogram,
@@ -229,23 +230,22 @@ class StapleTracker:
         q = (patch.astype(np.int32) * b) >> 8
         return (q[..., 0] * b + q[..., 1]) * b + q[..., 2]
 
+    def _centred_mask(self, w: float, h: float) -> NDArray[np.bool_]:
+        """A ``w`` x ``h`` rectangle (at least 1 x 1) at the centre of the filter's grid."""
+        fw, fh = self.fsize
+        mw, mh = max(1, int(w)), max(1, int(h))
+        mask = np.zeros((fh, fw), bool)
+        mask[fh // 2 - mh // 2:fh // 2 - mh // 2 + mh, fw // 2 - mw // 2:fw // 2 - mw // 2 + mw] \
+            = True
+        return mask
+
     def _colour_hists(self, patch: NDArray[np.uint8]) -> tuple[NDArray[np.float64],
                                                                NDArray[np.float64]]:
-        p = self.params
-        fh, fw = patch.shape[:2]
+        """Foreground (the box's centre) and background (outside the box) histograms."""
         idx = self._colour_index(patch)
-        tw, th = self.tsize
-        inner = np.zeros((fh, fw), bool)
-        iw, ih = max(1, int(tw * p.inner_fraction)), max(1, int(th * p.inner_fraction))
-        inner[fh // 2 - ih // 2:fh // 2 - ih // 2 + ih, fw // 2 - iw // 2:fw // 2 - iw // 2 + iw] \
-            = True
-        box = np.zeros((fh, fw), bool)
-        bw, bh = max(1, int(tw)), max(1, int(th))
-        box[fh // 2 - bh // 2:fh // 2 - bh // 2 + bh, fw // 2 - bw // 2:fw // 2 - bw // 2 + bw] \
-            = True
-        n = p.colour_bins ** 3
-        fg = np.bincount(idx[inner], minlength=n).astype(np.float64)
-        bg = np.bincount(idx[~box], minlength=n).astype(np.float64)
+        n = self.params.colour_bins ** 3
+        fg = np.bincount(idx[self._inner], minlength=n).astype(np.float64)
+        bg = np.bincount(idx[self._outside], minlength=n).astype(np.float64)
         return fg / max(1.0, fg.sum()), bg / max(1.0, bg.sum())
 
     def _train(self, patch: NDArray[np.uint8], rate: float) -> None:
@@ -298,6 +298,9 @@ class StapleTracker:
         self.cos = _cosine_window(fh, fw)
         sigma = p.output_sigma * float(np.sqrt(self.tsize[0] * self.tsize[1]))
         self.y = _gaussian_target(fh, fw, max(sigma, 0.5))
+        tw, th = self.tsize  # the grid is fixed from here on: so are the colour model's masks
+        self._inner = self._centred_mask(tw * p.inner_fraction, th * p.inner_fraction)
+        self._outside = ~self._centred_mask(tw, th)
         self._train(self._patch(rgb, self.cx, self.cy, sw, sh), 1.0)
         self._hs = CamshiftParams()
         self.hs_model = self._box_hist(rgb)
@@ -330,21 +333,14 @@ class StapleTracker:
             if best is None or score > best[0]:
                 best = (score, s, r, sw, sh, self._centre)
         assert best is not None
-        _, s, r, sw, sh, (wcx, wcy) = best
-        fh, fw = r.shape
-        py, px = np.unravel_index(int(np.argmax(r)), r.shape)
-        self.psr = _psr(r, (int(py), int(px)))
-        scale_x, scale_y = sw / fw, sh / fh
-        ncx = wcx + (px - fw // 2) * scale_x
-        ncy = wcy + (py - fh // 2) * scale_y
+        _, s, r, sw, sh, centre = best
+        self.cx, self.cy, self.psr = self._peak(r, centre, sw, sh, wid, hgt)
         if self.lost:  # follow the best peak, report a box once it is strong again
-            self.cx, self.cy = float(np.clip(ncx, 0, wid)), float(np.clip(ncy, 0, hgt))
             if self.psr >= p.psr_found and not self._colour_lost(rgb):
                 self.lost, self.weak = False, 0
             elif self._redetect(rgb):
                 self.lost, self.weak = False, 0
             return TrackerUpdate(None if self.lost else self._box(), None)
-        self.cx, self.cy = float(np.clip(ncx, 0, wid)), float(np.clip(ncy, 0, hgt))
         if s != 1.0:
             f = 1 + p.scale_rate * (s - 1)
             self.w = max(p.min_side_px, self.w * f)
@@ -360,12 +356,12 @@ class StapleTracker:
         return TrackerUpdate(self._box(), conf)
 
     def _box_hist(self, rgb: NDArray[np.uint8]) -> NDArray[np.float32] | None:
-        b = self._box().clip(rgb.shape[1], rgb.shape[0])
-        x0, y0 = int(b.x), int(b.y)
-        x1, y1 = int(np.ceil(b.x + b.w)), int(np.ceil(b.y + b.h))
-        if x1 - x0 < 2 or y1 - y0 < 2:
+        """The box's hue-saturation histogram (None when empty or the box under 2x2 px)."""
+        ib = _int_box(self._box(), rgb.shape[1], rgb.shape[0])
+        if ib is None:
             return None
-        hsv = cv2.cvtColor(rgb[y0:y1, x0:x1], cv2.COLOR_RGB2HSV)
+        x0, y0, w, h = ib
+        hsv = cv2.cvtColor(rgb[y0:y0 + h, x0:x0 + w], cv2.COLOR_RGB2HSV)
         hist = hs_histogram(np.asarray(hsv, np.uint8), None, self._hs)
         return hist if float(hist.sum()) > 0 else None
 
@@ -405,17 +401,24 @@ class StapleTracker:
             d = bhattacharyya(self.hs_model, hist)
             if d <= p.threshold_ceiling:
                 scored.append((d, x + w / 2, y + h / 2))
+        sw, sh = self._window_size()
         for _, cx, cy in sorted(scored)[:3]:
-            sw, sh = self._window_size()
             r = self._merged_response(self._patch(rgb, cx, cy, sw, sh))
-            fh, fw = r.shape
-            py, px = np.unravel_index(int(np.argmax(r)), r.shape)
-            if _psr(r, (int(py), int(px))) >= p.psr_found:
-                wcx, wcy = self._centre
-                self.cx = float(np.clip(wcx + (px - fw // 2) * sw / fw, 0, rgb.shape[1]))
-                self.cy = float(np.clip(wcy + (py - fh // 2) * sh / fh, 0, rgb.shape[0]))
+            ncx, ncy, psr = self._peak(r, self._centre, sw, sh, rgb.shape[1], rgb.shape[0])
+            if psr >= p.psr_found:
+                self.cx, self.cy = ncx, ncy
                 return True
         return False
+
+    def _peak(self, r: NDArray[np.float32], centre: tuple[float, float], sw: float, sh: float,
+              wid: int, hgt: int) -> tuple[float, float, float]:
+        """The frame position of the response's peak (kept inside the frame) and its PSR."""
+        fh, fw = r.shape
+        py, px = np.unravel_index(int(np.argmax(r)), r.shape)
+        ncx = centre[0] + (px - fw // 2) * sw / fw
+        ncy = centre[1] + (py - fh // 2) * sh / fh
+        return (float(np.clip(ncx, 0, wid)), float(np.clip(ncy, 0, hgt)),
+                _psr(r, (int(py), int(px))))
 
     def _merged_response(self, patch: NDArray[np.uint8]) -> NDArray[np.float32]:
         m = self.params.merge
