@@ -9,6 +9,9 @@
 - :class:`QuickBlaze`: gray-world balance, then both streams; the alarm is raised when either
   confirms a region.
 
+Our false-alarm suppression (:mod:`algorithms.fire.suppression`: alarm persistence, smoke
+dynamics, a global-change guard) sits on top, each part behind a switch that is off by default.
+
 Frames are downsampled to 320x240 first, as in the paper; regions are reported in the input
 frame's pixel coordinates.
 """
@@ -47,6 +50,12 @@ from algorithms.fire.blocks import (
     smoke_color_mask,
     smoke_morphology,
     update_flame_background,
+)
+from algorithms.fire.suppression import (
+    GlobalChangeGuard,
+    PersistenceFilter,
+    SuppressionParams,
+    edge_energy,
 )
 from algorithms.types import BoundingBox
 
@@ -90,6 +99,8 @@ class QuickBlazeParams:
         Frames are resized to this ``(width, height)`` first (320x240 in the paper).
     color_balance : bool
         Gray-world balancing (2.2.1).
+    suppression : SuppressionParams
+        Our false-alarm suppression (all off by default: the chapter's detector).
     """
 
     analysis_size: tuple[int, int] = (320, 240)
@@ -102,6 +113,7 @@ class QuickBlazeParams:
     growth: GrowthParams = field(default_factory=GrowthParams)
     flow: FlowRateParams = field(default_factory=FlowRateParams)
     turbulence: SmokeTurbulenceParams = field(default_factory=SmokeTurbulenceParams)
+    suppression: SuppressionParams = field(default_factory=SuppressionParams)
 
 
 @dataclass(frozen=True)
@@ -120,11 +132,16 @@ class FireFrameResult:
     Attributes
     ----------
     alarm : bool
-        A region was confirmed in this frame.
+        A region was confirmed in this frame (and kept by the suppression, when it is on).
     regions : list of FireRegion
     flame_candidates, smoke_candidates : (h, w) bool ndarray or None
         Candidate masks after morphology, at the analysis size (None for a stream not run).
     elapsed_ms : float
+    confirmed : list of FireRegion
+        What the streams confirmed, before the global-change guard and alarm persistence
+        (equal to ``regions`` when both are off).
+    global_change : bool
+        The global-change guard held this frame's alarm back.
     """
 
     alarm: bool
@@ -132,6 +149,8 @@ class FireFrameResult:
     flame_candidates: NDArray[np.bool_] | None
     smoke_candidates: NDArray[np.bool_] | None
     elapsed_ms: float
+    confirmed: list[FireRegion] = field(default_factory=list)
+    global_change: bool = False
 
 
 _THIRD = np.full((1, 3), 1.0 / 3.0, np.float32)
@@ -275,6 +294,38 @@ class SmokeStream(_Stream):
     def __init__(self, params: QuickBlazeParams) -> None:
         super().__init__(params)
         self._rgb_prev: NDArray[np.uint8] | None = None
+        self._edge_bg: NDArray[np.float32] | None = None  # smoke dynamics' background
+
+    def _dynamics_ok(self, r: object, edges: NDArray[np.float32],
+                     edges_bg: NDArray[np.float32]) -> bool:
+        """The smoke-dynamics test of one region (:class:`SmokeDynamicsParams`).
+
+        Records the region's box area, top and edge ratio; True when over the window it rose
+        or spread and did not sharpen the background's edges.
+        """
+        d = self.p.suppression.smoke_dynamics
+        x, y, w, h = r.rect  # type: ignore[attr-defined]
+        area = float(w * h)  # the box: a noisy mask's pixel count grows and shrinks anyway
+        bg = edges_bg[y:y + h, x:x + w]
+        textured = bg >= d.texture_min
+        ratio = None  # abstain over a flat background (sky, a plain wall)
+        if textured.mean() >= d.textured_fraction:
+            ratio = (float(edges[y:y + h, x:x + w][textured].mean())
+                     / max(float(bg[textured].mean()), 1e-6))
+        hist = r.history.setdefault("dyn", [])  # type: ignore[attr-defined]
+        hist.append((area, float(y), ratio))
+        del hist[:-(d.window_frames + 1)]
+        if len(hist) <= d.window_frames:
+            return False
+        half = (len(hist) + 1) // 2  # medians of the window's halves: a region that splits
+        early, late = hist[:half], hist[-half:]  # for a frame does not look like a spread
+        a0, a1 = (float(np.median([a for a, _, _ in part])) for part in (early, late))
+        top0, top1 = (float(np.median([t for _, t, _ in part])) for part in (early, late))
+        spread = a0 > 0 and a1 / a0 - 1.0 >= d.min_growth
+        rise = top0 - top1 >= d.min_rise_px
+        ratios = [e for _, _, e in hist if e is not None]
+        soft = not ratios or float(np.mean(ratios)) <= d.max_edge_ratio
+        return bool((spread or rise) and soft)
 
     def step(self, rgb: NDArray[np.uint8], frame: int, intensity: NDArray | None = None
              ) -> tuple[NDArray[np.bool_], list[int], list]:
@@ -293,6 +344,15 @@ class SmokeStream(_Stream):
         cand = smoke_morphology(cand, p.smoke_morphology)
         regions = self.tracker.update(cand, frame)
         t = p.turbulence
+        dyn = p.suppression.smoke_dynamics
+        edges = edges_bg = None
+        if dyn.enabled:
+            if self._edge_bg is None:
+                self._edge_bg = i.copy()
+            if any(r.id not in self.confirmed for r in regions):
+                edges, edges_bg = edge_energy(i), edge_energy(self._edge_bg)
+            still = (~cand).view(np.uint8)
+            cv2.accumulateWeighted(i, self._edge_bg, dyn.background_rate, still)
         for r in regions:
             if r.id in self.confirmed:
                 continue
@@ -302,9 +362,13 @@ class SmokeStream(_Stream):
                 h.setdefault("domega", []).append(omega - h["omega"])
             h["omega"] = omega
             d = h.get("domega", [])
-            if len(d) >= t.window_frames:
-                if sum(d[-t.window_frames:]) > t.omega_threshold and area > t.min_area_px:
-                    self.confirmed.add(r.id)
+            turbulent = (len(d) >= t.window_frames and sum(d[-t.window_frames:])
+                         > t.omega_threshold and area > t.min_area_px)
+            if edges is not None and edges_bg is not None:
+                moves_like_smoke = self._dynamics_ok(r, edges, edges_bg)
+                turbulent = turbulent and moves_like_smoke
+            if turbulent:
+                self.confirmed.add(r.id)
         return self._result(cand, regions)
 
 
@@ -330,6 +394,10 @@ class QuickBlaze:
         self.smoke = SmokeStream(self.params) if FireKind.SMOKE in kinds else None
         self.frame = 0
         self._size: tuple[int, int] | None = None
+        sup = self.params.suppression
+        self._guard = GlobalChangeGuard(sup.global_change) if sup.global_change.enabled else None
+        self._persistence = (PersistenceFilter(sup.persistence, self.params.analysis_size)
+                             if sup.persistence.enabled else None)
 
     def step(self, rgb: NDArray[np.uint8]) -> FireFrameResult:
         """Process one frame (any size; all frames of a video must have the same size)."""
@@ -351,9 +419,10 @@ class QuickBlaze:
         if self.params.color_balance:
             small = gray_world(small)
         sx, sy = w / aw, h / ah
-        regions: list[FireRegion] = []
+        found: list[tuple[FireKind, BoundingBox, int]] = []  # analysis-size boxes
         fc = sc = None
         intensity = _intensity(small)
+        held = self._guard.update(intensity) if self._guard is not None else False
         streams: tuple[tuple[FireKind, FlameStream | SmokeStream | None], ...]
         streams = ((FireKind.FLAME, self.flame), (FireKind.SMOKE, self.smoke))
         for kind, stream in streams:
@@ -364,14 +433,21 @@ class QuickBlaze:
                 fc = cand
             else:
                 sc = cand
-            for r in live:
-                if r.id in confirmed:
-                    b = r.box
-                    regions.append(FireRegion(BoundingBox(b.x * sx, b.y * sy, b.w * sx,
-                                                          b.h * sy), kind, r.id))
+            found += [(kind, r.box, r.id) for r in live if r.id in confirmed]
+
+        def scaled(items: list[tuple[FireKind, BoundingBox, int]]) -> list[FireRegion]:
+            return [FireRegion(BoundingBox(b.x * sx, b.y * sy, b.w * sx, b.h * sy), kind, rid)
+                    for kind, b, rid in items]
+
+        kept = [] if held else found
+        if self._persistence is not None:
+            persisted = self._persistence.update([b for _, b, _ in kept])
+            kept = [f for f, ok in zip(kept, persisted) if ok]
+        regions = scaled(kept)
         self.frame += 1
         return FireFrameResult(bool(regions), regions, fc, sc,
-                               1000 * (time.perf_counter() - t0))
+                               1000 * (time.perf_counter() - t0),
+                               regions if kept is found else scaled(found), held)
 
 
 def mongkol_detector(params: QuickBlazeParams | None = None) -> QuickBlaze:
