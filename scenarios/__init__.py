@@ -11,3 +11,11 @@ from pathlib import Path
 LIBRARY_DIR = Path(__file__).parent / "library"
 #: shipped parameter files (the calibrated ``quickblaze.yaml``, the fitted ``joint_ekf.yaml``)
 PARAMS_DIR = Path(__file__).parent / "params"
+#: the repository root (scenario settings name files relative to it)
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def repo_path(text: str) -> Path:
+    """A path from a scenario setting: absolute as given, relative from :data:`REPO_ROOT`."""
+    p = Path(text)
+    return p if p.is_absolute() else REPO_ROOT / p

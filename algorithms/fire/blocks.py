@@ -53,7 +53,7 @@ __all__ = [
 
 @dataclass(frozen=True, kw_only=True)
 @validated(flame_initial_threshold=BYTE, smoke_threshold=BYTE,
-           alpha=Interval(0.0, 1.0, low_open=True))
+           alpha=Interval(0.0, 1.0, low_open=True), flame_min_threshold=BYTE)
 class MotionParams:
     """Motion detection (2.2.2).
 
@@ -65,11 +65,17 @@ class MotionParams:
         The smoke stream's constant threshold ``tau`` (row 2: 40).
     alpha : float
         Background and threshold update ratio of Eqs. 2.2-2.3 (row 3: 0.02).
+    flame_min_threshold : float
+        Our addition (0: the chapter): a floor under the adaptive threshold where Eq. 2.1 is
+        applied. Eq. 2.3 drives ``T`` towards the frame-to-background difference, which on a
+        static sky or wall is almost zero, so that compression noise, a slow pan or a slow
+        lighting change then count as motion; the floor keeps a minimum change.
     """
 
     flame_initial_threshold: float = 40.0
     smoke_threshold: float = 40.0
     alpha: float = 0.02
+    flame_min_threshold: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -247,7 +247,9 @@ class FlameStream(_Stream):
         if self.background is None or self.threshold is None:   # both set on the first frame
             self.background = i.copy()
             self.threshold = np.full(i.shape, p.motion.flame_initial_threshold, np.float32)
-        moving = self._motion(i, self.background, self.threshold)
+        floor = p.motion.flame_min_threshold
+        moving = self._motion(i, self.background, self.threshold if floor <= 0 else
+                              np.maximum(self.threshold, np.float32(floor)))
         self.background, self.threshold = update_flame_background(
             self.background, self.threshold, i, moving, p.motion.alpha)
         cand = flame_morphology(flame_candidates(rgb, moving, p.flame_color),

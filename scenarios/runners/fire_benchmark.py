@@ -9,6 +9,11 @@ properties are drawn from the ranges below with the run's seed.
 Reported as Tables 2.3-2.5 for the three detectors: the truth first-fire frame and each
 detector's first detection, the frame error rate (% of frames flagged) on each distractor, and
 frames per second (decoding excluded); plus a plot of detection delay per video.
+
+Beside them, the same parameters on the labelled real clips (``real_labels``, default the shared
+clips of ``../shared/data/fire``): fire clips found, median delay, the frame error rate of every
+real distractor and fps, so the sim-to-real gap is a number in every run. Without the clips
+(``real: auto`` and the folder absent) the report says so and the run goes on.
 """
 
 from __future__ import annotations
@@ -22,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from algorithms.checks import POSITIVE, validated
+from algorithms.checks import POSITIVE, POSITIVE_INT, validated
 from algorithms.fire.quickblaze import FireDetector, QuickBlaze, QuickBlazeParams
-from scenarios import PARAMS_DIR
+from scenarios import PARAMS_DIR, repo_path
 from scenarios.config import ConfigError, build, read_yaml_mapping
 from scenarios.runner import RunContext, RunOutcome, save_figure
 
@@ -40,10 +45,19 @@ class FireSet(enum.StrEnum):
 
     CALIBRATION = "calibration"  # T-1..T-3: 2 fire videos and 1 distractor, for calibration
     BENCHMARK = "benchmark"      # Table 2.2: 20 fire and 10 distractor videos
+    HARD = "hard"                # 6 fire and 12 distractor videos with real CCTV's conditions
+
+
+class RealClips(enum.StrEnum):
+    """Whether a fire run scores the labelled real clips too."""
+
+    AUTO = "auto"        # when the clip folder exists
+    REQUIRE = "require"  # the folder must exist
+    SKIP = "skip"        # (not "on"/"off": YAML reads those as booleans)
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(duration_s=POSITIVE, fps=POSITIVE)
+@validated(duration_s=POSITIVE, fps=POSITIVE, real_max_frames=POSITIVE_INT)
 class FireBenchmarkConfig:
     """Configuration of the ``fire_benchmark`` runner.
 
@@ -54,6 +68,15 @@ class FireBenchmarkConfig:
         Length and rate of each video.
     params : str
         QuickBlaze parameter file (``default``: ``scenarios/params/quickblaze.yaml``).
+    detectors : list of FireDetector
+    real : RealClips
+        ``auto``: score the real clips when their folder exists; ``require``: they must;
+        ``skip``.
+    real_labels, real_clips : str
+        Label CSV and clip folder (:func:`recordings.fire_labels.read_fire_labels`; relative to
+        the repository root unless absolute).
+    real_max_frames : int
+        Usable frames kept per real clip.
     """
 
     set: FireSet = FireSet.BENCHMARK
@@ -61,6 +84,10 @@ class FireBenchmarkConfig:
     fps: float = 15.0
     params: str = "default"
     detectors: list[FireDetector] = field(default_factory=lambda: list(FireDetector))
+    real: RealClips = RealClips.AUTO
+    real_labels: str = "scenarios/labels/fire_shared.csv"
+    real_clips: str = "../shared/data/fire"
+    real_max_frames: int = 300
 
 
 
@@ -75,10 +102,34 @@ def load_quickblaze_params(path: str | Path = "default") -> QuickBlazeParams:
         raise ConfigError(f"{p}: {exc}") from None
 
 
+#: the hard set's videos: (kind, background, distractor or None, camera effects)
+HARD_VIDEOS: tuple[tuple[str, str, str | None, dict], ...] = (
+    ("both", "yard", "traffic", {"exposure_swing": 0.1, "jpeg_quality": 35, "shake_px": 0.5}),
+    ("flame", "night", "headlight_glare", {"jpeg_quality": 30}),
+    ("smoke", "warehouse", "grey_person", {"jpeg_quality": 35, "exposure_swing": 0.1}),
+    ("both", "room", "orange_vest", {"shake_px": 1.0}),
+    ("smoke", "yard", "fog", {"jpeg_quality": 40}),
+    ("flame", "yard", "traffic", {"white_balance_swing": 0.08}),
+    ("distractor", "yard", "traffic", {"jpeg_quality": 30, "exposure_swing": 0.1}),
+    ("distractor", "yard", "traffic", {"shake_px": 0.7, "jpeg_quality": 35}),
+    ("distractor", "warehouse", "traffic", {"white_balance_swing": 0.1}),
+    ("distractor", "room", "grey_person", {"jpeg_quality": 35}),
+    ("distractor", "warehouse", "orange_vest", {"exposure_swing": 0.1}),
+    ("distractor", "night", "headlight_glare", {"shake_px": 1.0, "jpeg_quality": 30}),
+    ("distractor", "room", "steam", {}),
+    ("distractor", "yard", "fog", {"jpeg_quality": 40}),
+    ("distractor", "yard", "rain", {"jpeg_quality": 35}),
+    ("distractor", "room", None, {"light_switch_s": 5.0}),
+    ("distractor", "yard", None, {"pan_px_s": 15.0, "jpeg_quality": 40}),
+    ("distractor", "warehouse", "orange_vest", {"exposure_swing": 0.2,
+                                                "white_balance_swing": 0.1}),
+)
+
+
 def video_specs(which: str, rng: np.random.Generator, duration_s: float, fps: float) -> list:
     """The set's video specifications (see the module docstring for what is drawn)."""
     from sim.fire_effects import FlameParams, SmokeParams
-    from sim.fire_video import DistractorSpec, FireVideoSpec
+    from sim.fire_video import CameraEffects, DistractorSpec, FireVideoSpec
 
     def flame(bg_floor: float) -> FlameParams:
         dist = float(rng.uniform(1.0, 20.0))
@@ -101,6 +152,29 @@ def video_specs(which: str, rng: np.random.Generator, duration_s: float, fps: fl
 
     backgrounds = ["room", "warehouse", "yard", "night"]
     specs: list = []
+    if which == "hard":
+        for k, (kind, bg, dk, cam) in enumerate(HARD_VIDEOS):
+            floor = float(rng.uniform(170, 215))
+            f = flame(floor)
+            flames = (f,) if kind in ("both", "flame") else ()
+            smokes = ()
+            if kind in ("both", "smoke"):
+                base = (f.base_uv[0], f.base_uv[1] - 0.6 * f.full_height_px) if flames else (
+                    float(rng.uniform(60, 260)), floor)
+                smokes = (smoke(base, f.ignition_s + 1.0 if flames else float(
+                    rng.uniform(0.5, 0.3 * duration_s))),)
+            y = float(rng.uniform(90, 190))
+            dis = () if dk is None else (DistractorSpec(  # type: ignore[arg-type]
+                kind=dk, start_uv=(float(rng.uniform(20, 80)), y),
+                end_uv=(float(rng.uniform(220, 300)), y + float(rng.uniform(-10, 10))),
+                size_px=float(rng.uniform(30, 70))),)
+            tag = "D" if kind == "distractor" else ""
+            specs.append((FireVideoSpec(
+                name=f"H{tag}{k + 1:02d}_{kind if not tag else dk or next(iter(cam))}_{bg}",
+                background=bg, duration_s=duration_s, fps=fps,  # type: ignore[arg-type]
+                flames=flames, smokes=smokes, distractors=dis, camera=CameraEffects(**cam),
+                noise_sigma=3.0), kind))
+        return specs
     fire_kinds = (["both", "both"] if which == "calibration" else
                   ["both"] * 7 + ["flame"] * 7 + ["smoke"] * 6)
     for k, kind in enumerate(fire_kinds):
@@ -208,18 +282,82 @@ def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
                 <= r[s]["first_detection_frame"] for s in ("flame", "smoke"))
             for r in fire if any(r[s]["first_detection_frame"] is not None
                                  for s in ("flame", "smoke")))
+    real = _score_real(config, params, ctx)
     metrics = {"videos": rows, "summary": summary,
-               "quickblaze_never_later_than_single_streams": qb_never_later}
+               "quickblaze_never_later_than_single_streams": qb_never_later,
+               "real": real}
     plots = [_plot_delays(ctx, fire, config.detectors)]
     if examples:
         plots.append(_plot_examples(ctx, examples))
-    report = _tables(rows, config.detectors, ctx.timings)
+    report = _tables(rows, config.detectors, ctx.timings) + "\n\n" + _real_tables(
+        summary.get("quickblaze"), real, config, ctx.timings)
     qb = summary.get("quickblaze")
     passed = None
     if qb and config.set == "benchmark":
         passed = bool(qb["fire_videos_detected"] == qb["fire_videos"] and qb_never_later and
                       (qb["mean_distractor_frame_error_rate"] or 0) <= 0.01)
     return RunOutcome(metrics, report, plots, passed)
+
+
+def _score_real(config: FireBenchmarkConfig, params: QuickBlazeParams, ctx: RunContext
+                ) -> dict | None:
+    """QuickBlaze on the labelled real clips (None when they are off or absent)."""
+    from recordings.fire_labels import read_fire_labels
+    from scenarios.evaluation.fire import load_clip, run_detector, summarise
+    if config.real == RealClips.SKIP:
+        return None
+    folder = repo_path(config.real_clips)
+    if not folder.is_dir():
+        if config.real == RealClips.REQUIRE:
+            raise ConfigError(f"real_clips: folder {folder} not found (real: require)")
+        return {"absent": str(folder)}
+    labels = read_fire_labels(repo_path(config.real_labels), folder)
+    scores, busy, frames = [], 0.0, 0
+    for i, lab in enumerate(labels):
+        clip = load_clip(lab, params.analysis_size, config.real_max_frames)
+        sc, t = run_detector(params, FireDetector.QUICKBLAZE.streams, clip)
+        scores.append(sc)
+        busy += t
+        frames += len(clip.frames)
+        ctx.progress(i + 1, len(labels), "real clips")
+    ctx.timings["real_quickblaze_fps"] = frames / busy if busy > 0 else math.nan
+    return {"labels": config.real_labels, "max_frames": config.real_max_frames,
+            "summary": summarise(scores), "clips": [s.as_dict() for s in scores]}
+
+
+def _real_tables(sim: dict | None, real: dict | None, config: FireBenchmarkConfig,
+                 timings: dict) -> str:
+    out = ["## Sim and real side by side (QuickBlaze, the same parameters)", ""]
+    if real is None:
+        return "\n".join(out + ["Real clips: skipped (`real: skip`)."])
+    if "absent" in real:
+        return "\n".join(out + [f"Real clips not found at `{real['absent']}`: no real figure "
+                                "in this run."])
+    r = real["summary"]
+
+    def pct(v: float | None) -> str:
+        return "-" if v is None else f"{100 * v:.1f}"
+
+    out += ["| figure | synthetic (this set) | real clips |", "|---|---|---|"]
+    if sim is not None:
+        out += [f"| fire videos found | {sim['fire_videos_detected']}/{sim['fire_videos']} | "
+                f"{r['fire_clips_detected']}/{r['fire_clips']} |",
+                f"| median delay [frames] | {sim['median_delay_frames']} | "
+                f"{r['median_delay_frames']} |",
+                f"| mean distractor FER [%] | {pct(sim['mean_distractor_frame_error_rate'])} | "
+                f"{pct(r['mean_distractor_frame_error_rate'])} |"]
+    out += [f"| worst distractor FER [%] | - | {pct(r['max_distractor_frame_error_rate'])} "
+            f"({r['worst_distractor']}) |",
+            f"| fps (320x240, decoding excluded) | {timings.get('quickblaze_fps', math.nan):.0f} "
+            f"| {timings.get('real_quickblaze_fps', math.nan):.0f} |", "",
+            f"Real clips: labels `{real['labels']}`, at most {real['max_frames']} usable frames "
+            f"each; missed: {', '.join(r['missed']) or 'none'}.", "",
+            "| real clip | kind | first alarm | delay | false frames | FER [%] |",
+            "|---|---|---|---|---|---|"]
+    for c in real["clips"]:
+        out.append(f"| {c['clip']} | {c['kind']} | {c['first_alarm']} | {c['delay_frames']} | "
+                   f"{c['false_frames']} | {pct(c['frame_error_rate'])} |")
+    return "\n".join(out)
 
 
 def _tables(rows: list, detectors: list[str], timings: dict) -> str:

@@ -18,11 +18,15 @@ SMALL = {
                     "max_iterations=1"],
     "pursuit_localization": ["flight.duration_s=3"],
     "pursuit_experiment1": ["noise_levels=[0.0]", "seeds=2", "flight.duration_s=3"],
-    "fire_benchmark": ["set=calibration", "duration_s=2.0", "fps=8.0"],
+    "fire_benchmark": ["set=calibration", "duration_s=2.0", "fps=8.0", "real=skip"],
     "fire_calibrate": ["duration_s=2.0", "fps=8.0", "color_balance=[false]",
                        "red_threshold=[200]", "intensity_threshold=[120]",
                        "flow_growth_threshold=[0.0]", "smoke_threshold=[40.0]",
                        "smoke_channel_difference=[10]", "omega_threshold=[2.0]"],
+    "fire_calibrate_joint": ["labels=''", "synthetic_sets=[calibration]", "duration_s=2.0",
+                             "fps=8.0", "red_threshold=[200]", "intensity_threshold=[120]",
+                             "flow_growth_threshold=[0.0]", "smoke_threshold=[6.0]",
+                             "omega_threshold=[0.25]", "persistence=[[1,1],[3,5]]"],
     "field_segmentation": ["camera.width=240", "camera.height=160", "frames_per_row=2",
                            "neighbours=[0]", "table_neighbours=0", "targets=[plant]",
                            "segmentation.words=20",
@@ -53,6 +57,7 @@ PASSED_AT_SMALL_SIZE = {
     "pursuit_localization": None,
     "fire_benchmark": None,        # judged on the benchmark set only (small runs use calibration)
     "fire_calibrate": None,        # a search: its rules are reported, not checked
+    "fire_calibrate_joint": None,  # a search, as fire_calibrate
     "ellipsoid_robustness": True,  # the direct fit is worse than MSAC once outliers are there
     "field_segmentation": None,    # Table 4.1's bars are on fruit targets (small runs: plant)
     "pursuit_experiment1": "bar",

@@ -1,0 +1,262 @@
+"""Fire detection scored the same way on labelled real clips and on synthetic videos.
+
+A clip's score (:class:`ClipScore`): on a fire clip, whether an alarm came at or after its first
+fire frame and how many frames later (the delay); on every clip, the false frames (alarms on a
+distractor, or before the first fire frame) and the frame error rate (false frames / frames that
+could only be false).
+
+For a calibration, each stream is run once per parameter setting and its confirmed regions are
+kept as grid-cell marks (:func:`stream_marks`); the alarm of any combination of a flame setting,
+a smoke setting, the global-change guard and alarm persistence is then replayed from the marks
+(:func:`replay_alarms`) exactly as :class:`~algorithms.fire.quickblaze.QuickBlaze` would raise
+it, without running the streams again (``tests/scenarios/test_fire_real.py`` checks the two
+agree frame for frame).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from algorithms.fire.blocks import gray_world
+from algorithms.fire.quickblaze import FireKind, QuickBlaze, QuickBlazeParams, _intensity
+from algorithms.fire.suppression import (
+    GlobalChangeGuard,
+    GlobalChangeParams,
+    PersistenceParams,
+    SuppressionParams,
+    box_cells,
+    cell_grid,
+)
+from recordings.errors import RecordingFormatError
+from recordings.fire_labels import ClipClass, FireClipLabel
+from recordings.video import VideoReader
+
+__all__ = ["ClipScore", "LoadedClip", "guard_flags", "load_clip", "replay_alarms",
+           "run_detector", "score_flags", "stream_marks", "summarise"]
+
+
+@dataclass(frozen=True, eq=False)
+class LoadedClip:
+    """A clip's usable frames at the analysis size, with what it is.
+
+    Attributes
+    ----------
+    name : str
+    kind : ClipClass
+    frames : list of (H, W, 3) uint8 ndarray
+    first_fire : int or None
+        Index into ``frames`` of the first fire frame (None: a distractor).
+    source : str
+        ``"real"`` or ``"synthetic"``.
+    """
+
+    name: str
+    kind: ClipClass
+    frames: list[NDArray[np.uint8]]
+    first_fire: int | None
+    source: str = "real"
+
+
+def load_clip(label: FireClipLabel, size: tuple[int, int] = (320, 240),
+              max_frames: int | None = None) -> LoadedClip:
+    """Decode a labelled clip's usable frames (at most ``max_frames``), resized to ``size``.
+
+    The resize is OpenCV's area filter, as QuickBlaze's own.
+
+    Raises
+    ------
+    RecordingFormatError
+        If the file is missing or not a video, or it has fewer frames than its label's range
+        starts at.
+    """
+    frames: list[NDArray[np.uint8]] = []
+    reader = VideoReader(label.path)
+    try:
+        for fr in reader:
+            if fr.index < label.first_frame:
+                continue
+            if label.last_frame is not None and fr.index > label.last_frame:
+                break
+            if max_frames is not None and len(frames) >= max_frames:
+                break
+            rgb = fr.rgb
+            if rgb.shape[1::-1] != size:
+                rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+            frames.append(np.ascontiguousarray(rgb))
+    finally:
+        reader.close()
+    if len(frames) < 2:
+        raise RecordingFormatError(f"{label.path}: {len(frames)} usable frame(s) from frame "
+                                   f"{label.first_frame}; a labelled clip needs at least 2")
+    first = None if label.first_fire_frame is None else label.first_fire_frame - label.first_frame
+    if first is not None and first >= len(frames):
+        raise RecordingFormatError(f"{label.path}: first_fire_frame {label.first_fire_frame} "
+                                   f"is past the {len(frames)} frames read")
+    return LoadedClip(label.name, label.kind, frames, first)
+
+
+@dataclass(frozen=True)
+class ClipScore:
+    """One clip's result (see the module docstring).
+
+    Attributes
+    ----------
+    clip : str
+    kind : ClipClass
+    source : str
+    frames : int
+    first_alarm : int or None
+        Index of the first alarm at or after the first fire frame (fire clips), or of the
+        first alarm (distractors).
+    delay_frames : int or None
+        ``first_alarm - first_fire`` (fire clips that were detected).
+    false_frames : int
+    frame_error_rate : float or None
+        ``false_frames`` over the frames that could only be false (a distractor's frames, a fire
+        clip's frames before its first fire frame; None when there are none).
+    """
+
+    clip: str
+    kind: ClipClass
+    source: str
+    frames: int
+    first_alarm: int | None
+    delay_frames: int | None
+    false_frames: int
+    frame_error_rate: float | None
+
+    @property
+    def detected(self) -> bool:
+        """A fire clip raised the alarm at or after its first fire frame."""
+        return self.kind.has_fire and self.delay_frames is not None
+
+    def as_dict(self) -> dict:
+        """For ``metrics.json``."""
+        return {"clip": self.clip, "kind": self.kind.value, "source": self.source,
+                "frames": self.frames, "first_alarm": self.first_alarm,
+                "delay_frames": self.delay_frames, "false_frames": self.false_frames,
+                "frame_error_rate": self.frame_error_rate}
+
+
+def score_flags(clip: LoadedClip, flags: Sequence[bool] | NDArray[np.bool_]) -> ClipScore:
+    """Score per-frame alarms of one clip."""
+    f = np.asarray(flags, bool)
+    if f.size != len(clip.frames):
+        raise ValueError(f"{clip.name}: {f.size} flags for {len(clip.frames)} frames")
+    if clip.first_fire is None:
+        hits = np.flatnonzero(f)
+        n_false = int(f.sum())
+        return ClipScore(clip.name, clip.kind, clip.source, f.size,
+                         int(hits[0]) if hits.size else None, None, n_false, n_false / f.size)
+    pre = f[:clip.first_fire]
+    hits = np.flatnonzero(f[clip.first_fire:])
+    first = int(hits[0]) + clip.first_fire if hits.size else None
+    return ClipScore(clip.name, clip.kind, clip.source, f.size, first,
+                     None if first is None else first - clip.first_fire, int(pre.sum()),
+                     float(pre.mean()) if pre.size else None)
+
+
+def run_detector(params: QuickBlazeParams, streams: Sequence[FireKind | str],
+                 clip: LoadedClip) -> tuple[ClipScore, float]:
+    """Run a fresh detector over a clip; its score and the processing time in seconds."""
+    import time
+
+    det = QuickBlaze(params, streams)
+    flags = np.zeros(len(clip.frames), bool)
+    t0 = time.perf_counter()
+    for k, f in enumerate(clip.frames):
+        flags[k] = det.step(f).alarm
+    return score_flags(clip, flags), time.perf_counter() - t0
+
+
+def _bare(params: QuickBlazeParams) -> QuickBlazeParams:
+    """``params`` with the guard and persistence off (the streams' own confirmations)."""
+    s = params.suppression
+    return replace(params, suppression=replace(
+        s, persistence=PersistenceParams(), global_change=GlobalChangeParams()))
+
+
+def stream_marks(params: QuickBlazeParams, stream: FireKind | str, clip: LoadedClip,
+                 cell_px: int) -> NDArray[np.bool_]:
+    """``(frames, rows, cols)``: grid cells marked by the regions one stream confirmed.
+
+    The marks are those of :class:`~algorithms.fire.suppression.PersistenceFilter` (each box's
+    cells and their neighbours). Frames must be at ``params.analysis_size``.
+    """
+    det = QuickBlaze(_bare(params), (stream,))
+    size = params.analysis_size
+    shape = cell_grid(size, cell_px)
+    out = np.zeros((len(clip.frames), *shape), bool)
+    for k, f in enumerate(clip.frames):
+        if f.shape[1::-1] != size:
+            raise ValueError(f"{clip.name}: frames are {f.shape[1]}x{f.shape[0]}, the analysis "
+                             f"size is {size[0]}x{size[1]}")
+        for g in det.step(f).confirmed:
+            ys, xs = box_cells(g.box, cell_px, shape)
+            out[k, ys, xs] = True
+    return out
+
+
+def guard_flags(params: QuickBlazeParams, clip: LoadedClip,
+                guard: GlobalChangeParams) -> NDArray[np.bool_]:
+    """Frames the global-change guard holds back (on the balanced intensity, as QuickBlaze)."""
+    g = GlobalChangeGuard(guard)
+    out = np.zeros(len(clip.frames), bool)
+    for k, f in enumerate(clip.frames):
+        small = gray_world(f) if params.color_balance else f
+        out[k] = g.update(_intensity(small))
+    return out
+
+
+def replay_alarms(marks: Sequence[NDArray[np.bool_]], held: NDArray[np.bool_] | None,
+                  persistence: PersistenceParams) -> NDArray[np.bool_]:
+    """Per-frame alarms of the streams' marks combined, as :meth:`QuickBlaze.step` raises them.
+
+    ``held``: frames the global-change guard holds back (None: guard off).
+    """
+    d = marks[0].copy()
+    for m in marks[1:]:
+        d |= m
+    if held is not None:
+        d[held] = False
+    if not persistence.enabled:
+        return d.any(axis=(1, 2))
+    c = np.cumsum(d, axis=0, dtype=np.int32)
+    n = persistence.window
+    counts = c.copy()
+    counts[n:] -= c[:-n]
+    return ((counts >= persistence.frames) & d).any(axis=(1, 2))
+
+
+def summarise(scores: Sequence[ClipScore]) -> dict:
+    """Fire clips detected, median delay, mean and worst frame error rate over distractors."""
+    fire = [s for s in scores if s.kind.has_fire]
+    dis = [s for s in scores if not s.kind.has_fire]
+    delays = [s.delay_frames for s in fire if s.delay_frames is not None]
+    fer = [s.frame_error_rate for s in dis if s.frame_error_rate is not None]
+    worst = max(dis, key=lambda s: s.frame_error_rate or 0.0) if dis else None
+    return {"fire_clips": len(fire), "fire_clips_detected": sum(s.detected for s in fire),
+            "missed": [s.clip for s in fire if not s.detected],
+            "median_delay_frames": float(np.median(delays)) if delays else None,
+            "distractors": len(dis),
+            "mean_distractor_frame_error_rate": float(np.mean(fer)) if fer else None,
+            "max_distractor_frame_error_rate": max(fer) if fer else None,
+            "worst_distractor": worst.clip if worst is not None else None,
+            "pre_fire_false_frames": sum(s.false_frames for s in fire)}
+
+
+def suppression_off(params: QuickBlazeParams) -> QuickBlazeParams:
+    """``params`` with every suppression part off (the chapter's alarm rule)."""
+    return replace(params, suppression=SuppressionParams())
+
+
+def fps_of(frames: int, seconds: float) -> float:
+    """Frames per second (NaN when nothing was timed)."""
+    return frames / seconds if seconds > 0 else math.nan
+
