@@ -17,6 +17,7 @@ from algorithms.fire.suppression import (
 from recordings.errors import RecordingFormatError
 from recordings.fire_labels import ClipClass, FireClipLabel
 from recordings.video import VideoWriter
+from scenarios.config import ConfigError
 from scenarios.evaluation.fire import (
     LoadedClip,
     guard_flags,
@@ -26,7 +27,6 @@ from scenarios.evaluation.fire import (
     stream_marks,
     summarise,
 )
-from scenarios.config import ConfigError
 from scenarios.registry import resolve
 from scenarios.runner import run_scenario
 from scenarios.runners.fire_benchmark import load_quickblaze_params
