@@ -377,6 +377,7 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
         "sim_vs_real": {"spearman_mean_distractor_fer": rank, "combinations": len(sim_fer),
                         "spearman_by_set": ranks},
         "trade_off": _trade_off(table, real_idx, flames, smokes),
+        "ablation": _ablation(table, final, flames, smokes, nr),
     }
     ctx.timings["search_s"] = time.perf_counter() - t0
     plots = [_plot_ranking(ctx, sim_fer, plotted_real, rank)] if sim_fer else []
@@ -409,6 +410,57 @@ def _trade_off(table: dict[Setting, list[ClipScore]], idx: list[int],
             rows.append({"max_mean_fer": ceiling, "fire_clips_detected": best[0][0],
                          "mean_fer": best[2], "setting": _describe(best[1], flames, smokes)})
     return rows
+
+
+def _ablation(table: dict[Setting, list[ClipScore]], chosen: Setting,
+              flames: list[QuickBlazeParams], smokes: list[QuickBlazeParams], nr: int
+              ) -> list[dict]:
+    """Each addition switched alone from the chosen setting, and all of them off.
+
+    In-sample figures on the real clips (the first ``nr``) and on the synthetic ones.
+    """
+    def flame_key(p: QuickBlazeParams) -> tuple:
+        return (p.flame_color.red_threshold, p.flame_color.intensity_threshold,
+                p.flow.growth_threshold)
+
+    def smoke_key(p: QuickBlazeParams) -> tuple:
+        return (p.motion.smoke_threshold, p.turbulence.omega_threshold)
+
+    def other_flame(i: int, floor: float) -> int | None:
+        return next((j for j, p in enumerate(flames) if flame_key(p) == flame_key(flames[i])
+                     and p.motion.flame_min_threshold == floor), None)
+
+    def other_smoke(i: int, dyn: bool) -> int | None:
+        return next((j for j, p in enumerate(smokes) if smoke_key(p) == smoke_key(smokes[i])
+                     and p.suppression.smoke_dynamics.enabled == dyn), None)
+
+    f, sm = flames[chosen.flame], smokes[chosen.smoke]
+    dyn = sm.suppression.smoke_dynamics.enabled
+    floor = f.motion.flame_min_threshold
+    variants: list[tuple[str, Setting | None]] = [("chosen", chosen)]
+    variants.append((f"global-change guard {'off' if chosen.guard else 'on'}",
+                     replace(chosen, guard=not chosen.guard)))
+    for k, n in sorted({s.persistence for s in table} - {chosen.persistence}):
+        label = "persistence off" if (k, n) == (1, 1) else f"persistence {k} of {n}"
+        variants.append((label, replace(chosen, persistence=(k, n))))
+    j = other_smoke(chosen.smoke, not dyn)
+    variants.append((f"smoke dynamics {'off' if dyn else 'on'}",
+                     None if j is None else replace(chosen, smoke=j)))
+    for other in sorted({p.motion.flame_min_threshold for p in flames} - {floor}):
+        i = other_flame(chosen.flame, other)
+        variants.append((f"threshold floor {other:g}",
+                         None if i is None else replace(chosen, flame=i)))
+    i0, j0 = other_flame(chosen.flame, 0.0), other_smoke(chosen.smoke, False)
+    variants.append(("all additions off (chapter rule)", None if i0 is None or j0 is None else
+                     Setting(i0, j0, False, (1, 1))))
+    out = []
+    for label, s in variants:
+        if s is None or s not in table:
+            out.append({"variant": label, "real": None, "synthetic": None})
+            continue
+        out.append({"variant": label, "real": summarise(table[s][:nr]),
+                    "synthetic": summarise(table[s][nr:])})
+    return out
 
 
 def _save_table(ctx: RunContext, table: dict[Setting, list[ClipScore]],
@@ -512,7 +564,21 @@ def _report(m: dict, loo: list[dict], config: FireJointCalibrationConfig) -> str
            + ", ".join(f"{k} {'-' if v is None else round(v, 3)}"
                        for k, v in m["sim_vs_real"]["spearman_by_set"].items())
            + " (1: the synthetic distractors rank the settings as the real ones do).", "",
-           "## What the grid can do on the real clips (in-sample)", "",
+           "## Each addition's effect (in-sample, from the chosen setting)", "",
+           "| variant | real: found | real: median delay | real: mean FER [%] | real: worst "
+           "FER [%] | synthetic: found | synthetic: median delay | synthetic: mean FER [%] |",
+           "|---|---|---|---|---|---|---|---|"]
+    for a in m["ablation"]:
+        r, y = a["real"], a["synthetic"]
+        if r is None or y is None:
+            out.append(f"| {a['variant']} | not in the grid | | | | | | |")
+            continue
+        out.append(f"| {a['variant']} | {r['fire_clips_detected']}/{r['fire_clips']} | "
+                   f"{r['median_delay_frames']} | {_pct(r['mean_distractor_frame_error_rate'])} | "
+                   f"{_pct(r['max_distractor_frame_error_rate'])} | "
+                   f"{y['fire_clips_detected']}/{y['fire_clips']} | {y['median_delay_frames']} | "
+                   f"{_pct(y['mean_distractor_frame_error_rate'])} |")
+    out += ["", "## What the grid can do on the real clips (in-sample)", "",
            "| mean distractor FER at most [%] | fire clips found | its mean FER [%] | setting |",
            "|---|---|---|---|"]
     out += [f"| {100 * r['max_mean_fer']:.0f} | {r['fire_clips_detected']} | "

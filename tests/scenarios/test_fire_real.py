@@ -136,6 +136,7 @@ def test_joint_calibration_on_labelled_clips(tmp_path):
     assert isinstance(chosen, QuickBlazeParams)
     report = (folder / "report.md").read_text()
     assert "Leave one clip out, per real clip" in report and "Sim and real side by side" in report
+    assert "Each addition's effect" in report and len(m["ablation"]) >= 4
 
 
 def test_benchmark_reports_sim_and_real_side_by_side(tmp_path):
