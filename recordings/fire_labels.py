@@ -13,6 +13,9 @@ The format (``#`` lines are comments; the header row is required)::
   the three fire classes, empty for a distractor. Alarms before it count as false frames.
 - ``first_frame``, ``last_frame``: the usable frames (0-based, inclusive; empty: from the start,
   to the end), to leave out black frames or an end card.
+- ``annotations``: optional column, a per-frame truth file for the clip (relative to the clips
+  folder): a VIA polygon CSV or an OpenCV FileStorage box XML
+  (:func:`recordings.fire_annotations.read_fire_annotations`).
 - ``note``: free text (optional column).
 
 Every error names the file, the line and the field.
@@ -67,6 +70,8 @@ class FireClipLabel:
     last_frame : int or None
         Inclusive; None: to the end.
     note : str
+    annotations : Path or None
+        Per-frame truth regions, where the clip has them.
     """
 
     path: Path
@@ -75,6 +80,7 @@ class FireClipLabel:
     first_frame: int = 0
     last_frame: int | None = None
     note: str = ""
+    annotations: Path | None = None
 
     @property
     def name(self) -> str:
@@ -162,8 +168,11 @@ def read_fire_labels(path: str | os.PathLike[str],
             raise RecordingFormatError(f"{where}: first_fire_frame {first_fire} is outside the "
                                        f"usable frames {lo}-{'end' if hi is None else hi}")
         p = Path(clip)
+        ann = Path(rec["annotations"]) if rec.get("annotations") else None
         out.append(FireClipLabel(p if p.is_absolute() else base / p, kind, first_fire, lo, hi,
-                                 rec.get("note", "")))
+                                 rec.get("note", ""),
+                                 None if ann is None else ann if ann.is_absolute()
+                                 else base / ann))
     if not out:
         raise RecordingFormatError(f"{path}: no clip rows after the header")
     return out

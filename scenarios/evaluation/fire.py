@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -33,12 +33,14 @@ from algorithms.fire.suppression import (
     box_cells,
     cell_grid,
 )
+from algorithms.types import BoundingBox
 from recordings.errors import RecordingFormatError
+from recordings.fire_annotations import read_fire_annotations
 from recordings.fire_labels import ClipClass, FireClipLabel
 from recordings.video import VideoReader
 
 __all__ = ["ClipScore", "LoadedClip", "guard_flags", "load_clip", "replay_alarms",
-           "run_detector", "score_flags", "stream_marks", "summarise"]
+           "replay_alarm_cells", "run_detector", "score_flags", "stream_marks", "summarise"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +55,9 @@ class LoadedClip:
     first_fire : int or None
         Index into ``frames`` of the first fire frame (None: a distractor).
     source : str
-        ``"real"`` or ``"synthetic"``.
+        ``"real"``, ``"synthetic"`` or ``"composite"``.
+    truth : dict of int to (H, W) bool ndarray, or None
+        Per-frame truth regions (index into ``frames``) where the clip is annotated.
     """
 
     name: str
@@ -61,6 +65,8 @@ class LoadedClip:
     frames: list[NDArray[np.uint8]]
     first_fire: int | None
     source: str = "real"
+    truth: dict[int, NDArray[np.bool_]] | None = None
+    _cells: dict = field(default_factory=dict, repr=False)  # truth on the grid, per grid
 
 
 def load_clip(label: FireClipLabel, size: tuple[int, int] = (320, 240),
@@ -77,6 +83,7 @@ def load_clip(label: FireClipLabel, size: tuple[int, int] = (320, 240),
     """
     frames: list[NDArray[np.uint8]] = []
     reader = VideoReader(label.path)
+    native = (reader.width, reader.height)
     try:
         for fr in reader:
             if fr.index < label.first_frame:
@@ -98,7 +105,12 @@ def load_clip(label: FireClipLabel, size: tuple[int, int] = (320, 240),
     if first is not None and first >= len(frames):
         raise RecordingFormatError(f"{label.path}: first_fire_frame {label.first_fire_frame} "
                                    f"is past the {len(frames)} frames read")
-    return LoadedClip(label.name, label.kind, frames, first)
+    truth = None
+    if label.annotations is not None:
+        masks = read_fire_annotations(label.annotations, native, size)
+        truth = {k - label.first_frame: m for k, m in masks.items()
+                 if 0 <= k - label.first_frame < len(frames)}
+    return LoadedClip(label.name, label.kind, frames, first, truth=truth)
 
 
 @dataclass(frozen=True)
@@ -120,6 +132,11 @@ class ClipScore:
     frame_error_rate : float or None
         ``false_frames`` over the frames that could only be false (a distractor's frames, a fire
         clip's frames before its first fire frame; None when there are none).
+    frame_recall : float or None
+        Where the clip is annotated: of the frames whose truth shows fire, the fraction whose
+        alarm lies on it (an alarm cell of the persistence grid holding a truth pixel).
+    annotated_frames : int
+        Frames whose truth shows fire.
     """
 
     clip: str
@@ -130,6 +147,8 @@ class ClipScore:
     delay_frames: int | None
     false_frames: int
     frame_error_rate: float | None
+    frame_recall: float | None = None
+    annotated_frames: int = 0
 
     @property
     def detected(self) -> bool:
@@ -141,25 +160,56 @@ class ClipScore:
         return {"clip": self.clip, "kind": self.kind.value, "source": self.source,
                 "frames": self.frames, "first_alarm": self.first_alarm,
                 "delay_frames": self.delay_frames, "false_frames": self.false_frames,
-                "frame_error_rate": self.frame_error_rate}
+                "frame_error_rate": self.frame_error_rate, "frame_recall": self.frame_recall,
+                "annotated_frames": self.annotated_frames}
 
 
-def score_flags(clip: LoadedClip, flags: Sequence[bool] | NDArray[np.bool_]) -> ClipScore:
-    """Score per-frame alarms of one clip."""
+def _recall(clip: LoadedClip, cells: NDArray[np.bool_] | None, cell_px: int
+            ) -> tuple[float | None, int]:
+    """Fraction of truth-positive frames whose alarm cells hold a truth pixel."""
+    if clip.truth is None or cells is None:
+        return None, 0
+    gh, gw = cells.shape[1:]
+    key = (cell_px, gh, gw)
+    cached = clip._cells.get(key)
+    if cached is None:
+        index = np.array([k for k, m in clip.truth.items() if m.any()], int)
+        grid = np.zeros((index.size, gh, gw), bool)
+        for i, k in enumerate(index):
+            m = clip.truth[int(k)]
+            pad = np.zeros((gh * cell_px, gw * cell_px), bool)
+            pad[:m.shape[0], :m.shape[1]] = m[:gh * cell_px, :gw * cell_px]
+            grid[i] = pad.reshape(gh, cell_px, gw, cell_px).any(axis=(1, 3))
+        cached = clip._cells[key] = (index, grid)
+    index, grid = cached
+    if not index.size:
+        return None, 0
+    return float((grid & cells[index]).any(axis=(1, 2)).mean()), int(index.size)
+
+
+def score_flags(clip: LoadedClip, flags: Sequence[bool] | NDArray[np.bool_],
+                cells: NDArray[np.bool_] | None = None, cell_px: int = 16) -> ClipScore:
+    """Score per-frame alarms of one clip.
+
+    ``cells``: the alarm's grid cells per frame (``(frames, rows, cols)``, as
+    :func:`replay_alarms` gives them), for the frame recall of an annotated clip.
+    """
     f = np.asarray(flags, bool)
     if f.size != len(clip.frames):
         raise ValueError(f"{clip.name}: {f.size} flags for {len(clip.frames)} frames")
+    recall, annotated = _recall(clip, cells, cell_px)
     if clip.first_fire is None:
         hits = np.flatnonzero(f)
         n_false = int(f.sum())
         return ClipScore(clip.name, clip.kind, clip.source, f.size,
-                         int(hits[0]) if hits.size else None, None, n_false, n_false / f.size)
+                         int(hits[0]) if hits.size else None, None, n_false, n_false / f.size,
+                         recall, annotated)
     pre = f[:clip.first_fire]
     hits = np.flatnonzero(f[clip.first_fire:])
     first = int(hits[0]) + clip.first_fire if hits.size else None
     return ClipScore(clip.name, clip.kind, clip.source, f.size, first,
                      None if first is None else first - clip.first_fire, int(pre.sum()),
-                     float(pre.mean()) if pre.size else None)
+                     float(pre.mean()) if pre.size else None, recall, annotated)
 
 
 def run_detector(params: QuickBlazeParams, streams: Sequence[FireKind | str],
@@ -169,10 +219,27 @@ def run_detector(params: QuickBlazeParams, streams: Sequence[FireKind | str],
 
     det = QuickBlaze(params, streams)
     flags = np.zeros(len(clip.frames), bool)
+    results = []
     t0 = time.perf_counter()
     for k, f in enumerate(clip.frames):
-        flags[k] = det.step(f).alarm
-    return score_flags(clip, flags), time.perf_counter() - t0
+        r = det.step(f)
+        flags[k] = r.alarm
+        results.append(r.regions)
+    busy = time.perf_counter() - t0
+    cells = None
+    if clip.truth is not None:
+        cell = params.suppression.persistence.cell_px
+        h, w = clip.frames[0].shape[:2]
+        sx, sy = params.analysis_size[0] / w, params.analysis_size[1] / h
+        shape = cell_grid(params.analysis_size, cell)
+        cells = np.zeros((len(clip.frames), *shape), bool)
+        for k, regions in enumerate(results):
+            for g in regions:
+                b = g.box
+                ys, xs = box_cells(BoundingBox(b.x * sx, b.y * sy, b.w * sx, b.h * sy), cell,
+                                   shape)
+                cells[k, ys, xs] = True
+    return score_flags(clip, flags, cells, params.suppression.persistence.cell_px), busy
 
 
 def _bare(params: QuickBlazeParams) -> QuickBlazeParams:
@@ -220,18 +287,27 @@ def replay_alarms(marks: Sequence[NDArray[np.bool_]], held: NDArray[np.bool_] | 
 
     ``held``: frames the global-change guard holds back (None: guard off).
     """
+    return replay_alarm_cells(marks, held, persistence).any(axis=(1, 2))
+
+
+def replay_alarm_cells(marks: Sequence[NDArray[np.bool_]], held: NDArray[np.bool_] | None,
+                       persistence: PersistenceParams) -> NDArray[np.bool_]:
+    """The grid cells of :func:`replay_alarms`'s alarms, ``(frames, rows, cols)``.
+
+    The cells of the kept regions (with their neighbours); a frame alarms when it has one.
+    """
     d = marks[0].copy()
     for m in marks[1:]:
         d |= m
     if held is not None:
         d[held] = False
     if not persistence.enabled:
-        return d.any(axis=(1, 2))
+        return d
     c = np.cumsum(d, axis=0, dtype=np.int32)
     n = persistence.window
     counts = c.copy()
     counts[n:] -= c[:-n]
-    return ((counts >= persistence.frames) & d).any(axis=(1, 2))
+    return (counts >= persistence.frames) & d
 
 
 def summarise(scores: Sequence[ClipScore]) -> dict:
@@ -240,6 +316,7 @@ def summarise(scores: Sequence[ClipScore]) -> dict:
     dis = [s for s in scores if not s.kind.has_fire]
     delays = [s.delay_frames for s in fire if s.delay_frames is not None]
     fer = [s.frame_error_rate for s in dis if s.frame_error_rate is not None]
+    recall = [s.frame_recall for s in fire if s.frame_recall is not None]
     worst = max(dis, key=lambda s: s.frame_error_rate or 0.0) if dis else None
     return {"fire_clips": len(fire), "fire_clips_detected": sum(s.detected for s in fire),
             "missed": [s.clip for s in fire if not s.detected],
@@ -248,7 +325,9 @@ def summarise(scores: Sequence[ClipScore]) -> dict:
             "mean_distractor_frame_error_rate": float(np.mean(fer)) if fer else None,
             "max_distractor_frame_error_rate": max(fer) if fer else None,
             "worst_distractor": worst.clip if worst is not None else None,
-            "pre_fire_false_frames": sum(s.false_frames for s in fire)}
+            "pre_fire_false_frames": sum(s.false_frames for s in fire),
+            "mean_frame_recall": float(np.mean(recall)) if recall else None,
+            "annotated_clips": len(recall)}
 
 
 def suppression_off(params: QuickBlazeParams) -> QuickBlazeParams:

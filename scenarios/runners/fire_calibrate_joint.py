@@ -55,7 +55,7 @@ from scenarios.evaluation.fire import (
     LoadedClip,
     guard_flags,
     load_clip,
-    replay_alarms,
+    replay_alarm_cells,
     score_flags,
     stream_marks,
     summarise,
@@ -301,10 +301,12 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
                                              config.global_change, config.persistence):
         k, n = int(pers[0]), int(pers[1])
         pp = PersistenceParams(enabled=(k, n) != (1, 1), frames=k, window=n, cell_px=cell)
-        table[Setting(fi, si, g, (k, n))] = [
-            score_flags(c, replay_alarms([flame_marks[fi][j], smoke_marks[si][j]],
-                                         held[c.name] if g else None, pp))
-            for j, c in enumerate(clips)]
+        row = []
+        for j, c in enumerate(clips):
+            cells = replay_alarm_cells([flame_marks[fi][j], smoke_marks[si][j]],
+                                       held[c.name] if g else None, pp)
+            row.append(score_flags(c, cells.any(axis=(1, 2)), cells, cell))
+        table[Setting(fi, si, g, (k, n))] = row
     table2 = QuickBlazeParams()
 
     def closeness(s: Setting) -> float:
