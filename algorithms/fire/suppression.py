@@ -15,8 +15,9 @@ chapter's detector exactly.
   (semi-transparent smoke lowers the gradient energy of what is behind it, as in Toreyin et al.'s
   wavelet-energy test; a car keeps or adds edges and neither rises nor spreads).
 - :class:`GlobalChangeGuard` (``global_change``): a frame in which most of the image changes at
-  once (lights switched, auto-exposure, a cloud, a panning or shaking camera) and the few frames
-  after it raise no alarm.
+  once (lights switched, auto-exposure, a cloud) or the camera moves (panning, swaying,
+  shaking: the median motion of a grid of tracked points), and the few frames after it, raise
+  no alarm.
 """
 
 from __future__ import annotations
@@ -113,7 +114,8 @@ class SmokeDynamicsParams:
 
 @dataclass(frozen=True, kw_only=True)
 @validated(pixel_change=BYTE, max_changed_fraction=UNIT, max_mean_shift=BYTE,
-           hold_frames=NON_NEGATIVE_INT)
+           hold_frames=NON_NEGATIVE_INT, max_camera_shift_px=NON_NEGATIVE,
+           camera_grid_px=POSITIVE_INT, camera_min_textured=UNIT)
 class GlobalChangeParams:
     """Guard against changes of the whole image (our addition).
 
@@ -129,6 +131,17 @@ class GlobalChangeParams:
     hold_frames : int
         Frames after a global change that raise no alarm either (the streams' motion maps need
         two frames to settle).
+    max_camera_shift_px : float
+        ... as is one in which the camera moved: the median displacement of a grid of points
+        tracked from the previous frame (pyramidal Lucas-Kanade at half the analysis size)
+        exceeds this many analysis-size pixels. QuickBlaze assumes a fixed camera; on a
+        panning, swaying or shaking one every edge moves. A fixed camera's traffic moves few
+        of the grid's points, so their median stays near 0. 0 switches this test off.
+    camera_grid_px : int
+        Spacing of the tracked points (half-size pixels).
+    camera_min_textured : float
+        The camera test abstains unless this fraction of the grid's points is textured enough
+        to track (a flat scene shows no camera motion; its few textured points may be the fire).
     """
 
     enabled: bool = False
@@ -136,6 +149,9 @@ class GlobalChangeParams:
     max_changed_fraction: float = 0.25
     max_mean_shift: float = 6.0
     hold_frames: int = 5
+    max_camera_shift_px: float = 0.5
+    camera_grid_px: int = 12
+    camera_min_textured: float = 0.25
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -195,18 +211,45 @@ class GlobalChangeGuard:
     def __init__(self, params: GlobalChangeParams) -> None:
         self.p = params
         self._prev: NDArray[np.float32] | None = None
+        self._prev_half: NDArray[np.uint8] | None = None
+        self._points: NDArray[np.float32] | None = None
         self._hold = 0
+
+    def camera_shift(self, half: NDArray[np.uint8]) -> float:
+        """Median displacement (analysis-size pixels) of the grid points since the last frame."""
+        prev, self._prev_half = self._prev_half, half
+        if prev is None:
+            return 0.0
+        if self._points is None:
+            g = self.p.camera_grid_px
+            ys, xs = np.mgrid[g // 2:half.shape[0]:g, g // 2:half.shape[1]:g]
+            self._points = np.stack([xs.ravel(), ys.ravel()], 1).astype(
+                np.float32).reshape(-1, 1, 2)
+        nxt, status, _ = cv2.calcOpticalFlowPyrLK(prev, half, self._points, None,
+                                                  winSize=(9, 9), maxLevel=2,
+                                                  minEigThreshold=1e-3)
+        ok = status.ravel() == 1  # textured points only (the eigenvalue test)
+        if ok.mean() < self.p.camera_min_textured:  # too little to see: no evidence of motion
+            return 0.0
+        d = (nxt - self._points).reshape(-1, 2)[ok]
+        return 2.0 * float(np.hypot(*np.median(d, axis=0)))
 
     def update(self, intensity: NDArray[np.float32]) -> bool:
         """True when this frame must raise no alarm."""
         p = self.p
         prev, self._prev = self._prev, intensity
+        moved = 0.0
+        if p.max_camera_shift_px > 0:
+            h, w = intensity.shape
+            half = cv2.resize(intensity, (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+            moved = self.camera_shift(half.astype(np.uint8))
         if prev is None:
             return False
         d = cv2.absdiff(intensity, prev)
         changed = cv2.countNonZero((d > p.pixel_change).view(np.uint8)) / d.size
         shift = abs(float(cv2.mean(intensity)[0]) - float(cv2.mean(prev)[0]))
-        if changed > p.max_changed_fraction or shift > p.max_mean_shift:
+        if changed > p.max_changed_fraction or shift > p.max_mean_shift or \
+                (p.max_camera_shift_px > 0 and moved > p.max_camera_shift_px):
             self._hold = p.hold_frames
             return True
         if self._hold > 0:

@@ -85,6 +85,9 @@ class FireJointCalibrationConfig:
         Usable frames kept per real clip (from its first usable frame).
     synthetic_sets : list of FireSet
         Synthetic sets generated at the run's seed and used with the real clips.
+    ranking_sets : list of FireSet
+        Sets whose distractor videos are scored for the rank correlation only (they choose
+        nothing): the chapter's benchmark distractors, to compare with the hard set.
     duration_s, fps : float
         Of the synthetic videos.
     color_balance : bool
@@ -106,6 +109,7 @@ class FireJointCalibrationConfig:
     max_frames: int = 300
     synthetic_sets: list[FireSet] = field(default_factory=lambda: [FireSet.CALIBRATION,
                                                                    FireSet.HARD])
+    ranking_sets: list[FireSet] = field(default_factory=lambda: [FireSet.BENCHMARK])
     duration_s: float = 10.0
     fps: float = 15.0
     color_balance: bool = False
@@ -153,14 +157,17 @@ def _real_clips(config: FireJointCalibrationConfig, size: tuple[int, int],
     return out
 
 
-def _synthetic_clips(config: FireJointCalibrationConfig, ctx: RunContext
+def _synthetic_clips(config: FireJointCalibrationConfig, ctx: RunContext,
+                     which: list[FireSet], distractors_only: bool = False
                      ) -> tuple[list[LoadedClip], list[str]]:
-    """The synthetic videos and the set each belongs to."""
+    """The synthetic videos of the sets ``which`` and the set each belongs to."""
     out, sets = [], []
-    for s in config.synthetic_sets:
+    for s in which:
         for spec, kind, frames, truth in generate_set(s, ctx, config.duration_s, config.fps):
             cls = {"both": ClipClass.FIRE_SMOKE, "flame": ClipClass.FIRE,
                    "smoke": ClipClass.SMOKE}.get(kind, ClipClass.DISTRACTOR)
+            if distractors_only and cls.has_fire:
+                continue
             out.append(LoadedClip(spec.name, cls, [f.rgb for f in frames],
                                   truth.first_fire_frame if cls.has_fire else None,
                                   source="synthetic"))
@@ -278,8 +285,10 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
                    suppression=SuppressionParams(smoke_dynamics=SmokeDynamicsParams()))
     size = base.analysis_size
     real = _real_clips(config, size, ctx)
-    synth, synth_sets = _synthetic_clips(config, ctx)
-    clips = real + synth
+    synth, synth_sets = _synthetic_clips(config, ctx, config.synthetic_sets)
+    ranking, ranking_sets = _synthetic_clips(config, ctx, config.ranking_sets, True)
+    clips = real + synth + ranking
+    nr, ns = len(real), len(synth)
     ctx.timings["decode_s"] = time.perf_counter() - t0
     flames, smokes = _flame_grid(config, base), _smoke_grid(config, base)
     cell = base.suppression.persistence.cell_px
@@ -321,7 +330,7 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
                           + (s.persistence != (1, 1)) + (p.motion.flame_min_threshold > 0)))
 
     close = {s: closeness(s) for s in table}
-    all_idx = list(range(len(clips)))
+    all_idx = list(range(nr + ns))  # the ranking-only videos choose nothing
     final = choose(table, all_idx, config, close)
     loo: list[dict] = []
     loo_scores: list[ClipScore] = []
@@ -330,15 +339,16 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
         loo_scores.append(table[pick][j])
         loo.append({**table[pick][j].as_dict(), "chosen": _describe(pick, flames, smokes)})
         ctx.progress(j + 1, len(real), "leave-one-clip-out folds")
-    nr = len(real)
-
     def mean_fer(scores: list[ClipScore], idx: list[int]) -> float | None:
         v = [scores[i].frame_error_rate for i in idx if not scores[i].kind.has_fire]
         return float(np.mean([x for x in v if x is not None])) if v else None
 
-    groups = {"all synthetic": list(range(nr, len(clips)))}
+    groups = {"all synthetic": list(range(nr, nr + ns))}
     for name in dict.fromkeys(synth_sets):
         groups[f"{name} set"] = [nr + i for i, s in enumerate(synth_sets) if s == name]
+    for name in dict.fromkeys(ranking_sets):
+        groups[f"{name} set (ranking only)"] = [nr + ns + i for i, s in enumerate(ranking_sets)
+                                                if s == name]
     real_idx = list(range(nr))
     real_fer = [mean_fer(sc, real_idx) for sc in table.values()]
     ranks: dict[str, float | None] = {}
@@ -366,20 +376,21 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
     metrics = {
         "data": {"real_clips": [c.name for c in real],
                  "synthetic_videos": [c.name for c in synth],
+                 "ranking_only_videos": [c.name for c in ranking],
                  "synthetic_seed": ctx.seed, "max_frames_per_real_clip": config.max_frames,
                  "labels": config.labels},
         "grid": {"flame_settings": len(flames), "smoke_settings": len(smokes),
                  "combinations": len(table)},
         "chosen": d, "chosen_setting": _describe(final, flames, smokes),
         "in_sample": {"real": summarise(final_scores[:nr]),
-                      "synthetic": summarise(final_scores[nr:])},
+                      "synthetic": summarise(final_scores[nr:nr + ns])},
         "leave_one_clip_out": {"real": summarise(loo_scores), "per_clip": loo},
         "frozen_before": {"real": summarise(table[chapter][:nr]) if chapter in table else None,
                           "setting": _describe(chapter, flames, smokes)},
         "sim_vs_real": {"spearman_mean_distractor_fer": rank, "combinations": len(sim_fer),
                         "spearman_by_set": ranks},
         "trade_off": _trade_off(table, real_idx, flames, smokes),
-        "ablation": _ablation(table, final, flames, smokes, nr),
+        "ablation": _ablation(table, final, flames, smokes, nr, ns),
     }
     ctx.timings["search_s"] = time.perf_counter() - t0
     plots = [_plot_ranking(ctx, sim_fer, plotted_real, rank)] if sim_fer else []
@@ -415,11 +426,11 @@ def _trade_off(table: dict[Setting, list[ClipScore]], idx: list[int],
 
 
 def _ablation(table: dict[Setting, list[ClipScore]], chosen: Setting,
-              flames: list[QuickBlazeParams], smokes: list[QuickBlazeParams], nr: int
-              ) -> list[dict]:
+              flames: list[QuickBlazeParams], smokes: list[QuickBlazeParams], nr: int,
+              ns: int) -> list[dict]:
     """Each addition switched alone from the chosen setting, and all of them off.
 
-    In-sample figures on the real clips (the first ``nr``) and on the synthetic ones.
+    In-sample figures on the real clips (the first ``nr``) and on the ``ns`` synthetic ones.
     """
     def flame_key(p: QuickBlazeParams) -> tuple:
         return (p.flame_color.red_threshold, p.flame_color.intensity_threshold,
@@ -461,7 +472,7 @@ def _ablation(table: dict[Setting, list[ClipScore]], chosen: Setting,
             out.append({"variant": label, "real": None, "synthetic": None})
             continue
         out.append({"variant": label, "real": summarise(table[s][:nr]),
-                    "synthetic": summarise(table[s][nr:])})
+                    "synthetic": summarise(table[s][nr:nr + ns])})
     return out
 
 

@@ -122,7 +122,7 @@ def test_joint_calibration_on_labelled_clips(tmp_path):
         overrides=[f"labels={labels}", f"clips={clips}", "synthetic_sets=[calibration]",
                    "duration_s=2.0", "fps=8.0", "red_threshold=[200]",
                    "intensity_threshold=[120]", "flow_growth_threshold=[0.0,10.0]",
-                   "flame_min_threshold=[0.0]", "workers=2",
+                   "flame_min_threshold=[0.0]", "workers=2", "ranking_sets=[calibration]",
                    "smoke_threshold=[6.0,40.0]", "omega_threshold=[0.25]",
                    "persistence=[[1,1],[3,5]]"])
     m = json.loads((folder / "metrics.json").read_text())

@@ -26,7 +26,9 @@ SMALL = {
     "fire_calibrate_joint": ["labels=''", "synthetic_sets=[calibration]", "duration_s=2.0",
                              "fps=8.0", "red_threshold=[200]", "intensity_threshold=[120]",
                              "flow_growth_threshold=[0.0]", "smoke_threshold=[6.0]",
-                             "omega_threshold=[0.25]", "persistence=[[1,1],[3,5]]"],
+                             "omega_threshold=[0.25]", "persistence=[[1,1],[3,5]]",
+                             "ranking_sets=[]"],
+    "fire_composite": ["max_frames=20"],  # + labelled clips written by _labelled_clips
     "field_segmentation": ["camera.width=240", "camera.height=160", "frames_per_row=2",
                            "neighbours=[0]", "table_neighbours=0", "targets=[plant]",
                            "segmentation.words=20",
@@ -58,6 +60,7 @@ PASSED_AT_SMALL_SIZE = {
     "fire_benchmark": None,        # judged on the benchmark set only (small runs use calibration)
     "fire_calibrate": None,        # a search: its rules are reported, not checked
     "fire_calibrate_joint": None,  # a search, as fire_calibrate
+    "fire_composite": None,        # an evaluation on the user's clips, no bar
     "ellipsoid_robustness": True,  # the direct fit is worse than MSAC once outliers are there
     "field_segmentation": None,    # Table 4.1's bars are on fruit targets (small runs: plant)
     "pursuit_experiment1": "bar",
@@ -66,6 +69,25 @@ PASSED_AT_SMALL_SIZE = {
 }
 
 SCENARIOS = sorted(library())
+
+
+def _labelled_clips(folder):
+    """Two short distractor clips written by the testbed and their label CSV (the real clips
+    a run on the user's footage would name)."""
+    from algorithms.types import ImageFrame
+    from recordings.video import VideoWriter
+
+    rng = __import__("numpy").random.default_rng(0)
+    clips = folder / "clips"
+    clips.mkdir(exist_ok=True)
+    for name in ("a.mp4", "b.mp4"):
+        with VideoWriter(clips / name, 10.0) as w:
+            w.write_all(ImageFrame(k / 10, rng.integers(0, 255, (120, 160, 3), dtype="uint8"), k)
+                        for k in range(20))
+    labels = folder / "labels.csv"
+    labels.write_text("clip,class,first_fire_frame,first_frame,last_frame\n"
+                      "a.mp4,distractor,,,\nb.mp4,distractor,,,\n", encoding="utf-8")
+    return [f"labels={labels}", f"clips={clips}"]
 
 
 def test_library_is_not_empty_and_every_runner_has_small_settings():
@@ -82,7 +104,8 @@ def test_library_is_not_empty_and_every_runner_has_small_settings():
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_same_seed_same_metrics_different_seed_differs(name, tmp_path):
     spec = resolve(name)
-    small = SMALL[spec.runner]
+    small = SMALL[spec.runner] + (_labelled_clips(tmp_path) if spec.runner == "fire_composite"
+                                  else [])
     a, out_a = run_scenario(spec, seed=3, overrides=small, out_dir=tmp_path / "a")
     b, _ = run_scenario(spec, seed=3, overrides=small, out_dir=tmp_path / "b")
     c, _ = run_scenario(spec, seed=4, overrides=small, out_dir=tmp_path / "c")

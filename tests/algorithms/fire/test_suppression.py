@@ -104,3 +104,19 @@ def test_smoke_dynamics_rejects_a_grey_car_and_keeps_rising_smoke():
     assert any(_smoke_alarm(car, False))  # Eq. 2.1 with tau 6 passes the moving grey car
     assert not any(_smoke_alarm(car, True))
     assert any(_smoke_alarm(smoke_frames(60), True))
+
+
+def test_global_change_guard_holds_a_moving_camera_not_traffic():
+    rng = np.random.default_rng(1)
+    world = rng.uniform(0, 255, (H // 4, W // 4 + 40)).astype(np.float32)
+    world = np.kron(world, np.ones((4, 4), np.float32))  # texture at a few pixels' scale
+    pan = GlobalChangeGuard(GlobalChangeParams(enabled=True, hold_frames=0))
+    held = [pan.update(np.ascontiguousarray(world[:, 2 * k:2 * k + W])) for k in range(6)]
+    assert held == [False] + [True] * 5  # 2 px a frame
+    fixed = GlobalChangeGuard(GlobalChangeParams(enabled=True, hold_frames=0))
+    frames = []
+    for k in range(6):  # a fixed camera; a car crosses
+        f = world[:, :W].copy()
+        f[100:130, 20 + 8 * k:60 + 8 * k] = 200
+        frames.append(f)
+    assert not any(fixed.update(f) for f in frames)
