@@ -15,10 +15,11 @@ distractor frames flagged on real CCTV clips). This runner searches one grid on 
   (:func:`scenarios.evaluation.fire.replay_alarms`, exact).
 - **Rule** (:func:`choose`). Over the clips of a fold: a setting is admissible when the mean frame
   error rate over the distractors (and the pre-fire frames of fire clips) is at most
-  ``max_mean_fer`` and none exceeds ``max_fer``; among admissible settings the most fire clips
-  detected wins, then the smallest median delay, then the chapter's values (Table 2.1) and
-  the suppression off. With no admissible setting, the fewest distractors above ``max_fer``,
-  then the smallest mean rate, then as before.
+  ``max_mean_fer`` and none exceeds ``max_fer``; among admissible settings the most real fire
+  clips detected wins (real data decides), then the most synthetic ones, then the smallest
+  median delay, then the chapter's values (Table 2.1) and the suppression off. With no
+  admissible setting, the fewest distractors above ``max_fer``, then the smallest mean rate,
+  then as before.
 - **Leave one clip out.** For every real clip, the rule chooses on all other clips (real and
   synthetic) and the clip is scored with that choice: its figure never saw the clip. The
   parameters written to ``quickblaze.yaml`` are the rule's choice on all clips.
@@ -260,12 +261,13 @@ def choose(table: dict[Setting, list[ClipScore]], keep: list[int],
         over = sum(r > config.max_fer for r in rates)
         ok = mean <= config.max_mean_fer and over == 0
         fire = [s for s in sub if s.kind.has_fire]
-        detected = sum(s.detected for s in fire)
+        real = sum(s.detected for s in fire if s.source == "real")
+        synthetic = sum(s.detected for s in fire if s.source != "real")
         delays = [s.delay_frames for s in fire if s.delay_frames is not None]
         delay = float(np.median(delays)) if delays else math.inf
         if ok:
-            return (0, 0, 0.0, -detected, delay, closeness[setting])
-        return (1, over, mean, -detected, delay, closeness[setting])
+            return (0, 0, 0.0, -real, -synthetic, delay, closeness[setting])
+        return (1, over, mean, -real, -synthetic, delay, closeness[setting])
 
     return min(table.items(), key=key)[0]
 
@@ -352,11 +354,14 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
     real_idx = list(range(nr))
     real_fer = [mean_fer(sc, real_idx) for sc in table.values()]
     ranks: dict[str, float | None] = {}
+    constant: dict[str, float] = {}  # sets whose FER is the same for every combination
     sim_fer: list[float] = []
     for name, idx in groups.items():
         sim = [mean_fer(sc, idx) for sc in table.values()]
         pairs = [(a, b) for a, b in zip(sim, real_fer) if a is not None and b is not None]
         ranks[name] = _spearman([a for a, _ in pairs], [b for _, b in pairs])
+        if ranks[name] is None and pairs and np.ptp([a for a, _ in pairs]) == 0:
+            constant[name] = pairs[0][0]
         if name == "all synthetic":
             sim_fer = [a for a, _ in pairs]
             plotted_real = [b for _, b in pairs]
@@ -388,7 +393,7 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
         "frozen_before": {"real": summarise(table[chapter][:nr]) if chapter in table else None,
                           "setting": _describe(chapter, flames, smokes)},
         "sim_vs_real": {"spearman_mean_distractor_fer": rank, "combinations": len(sim_fer),
-                        "spearman_by_set": ranks},
+                        "spearman_by_set": ranks, "constant_fer_sets": constant},
         "trade_off": _trade_off(table, real_idx, flames, smokes),
         "ablation": _ablation(table, final, flames, smokes, nr, ns),
     }
@@ -576,7 +581,10 @@ def _report(m: dict, loo: list[dict], config: FireJointCalibrationConfig) -> str
            f"real, over the {m['sim_vs_real']['combinations']} combinations: "
            + ", ".join(f"{k} {'-' if v is None else round(v, 3)}"
                        for k, v in m["sim_vs_real"]["spearman_by_set"].items())
-           + " (1: the synthetic distractors rank the settings as the real ones do).", "",
+           + " (1: the synthetic distractors rank the settings as the real ones do; -: "
+           "undefined)." + "".join(
+               f" The {k}'s mean FER is {100 * v:.1f} % for every combination: it cannot rank "
+               "them." for k, v in m["sim_vs_real"]["constant_fer_sets"].items()), "",
            "## Each addition's effect (in-sample, from the chosen setting)", "",
            "| variant | real: found | real: median delay | real: mean FER [%] | real: worst "
            "FER [%] | synthetic: found | synthetic: median delay | synthetic: mean FER [%] |",
