@@ -1,13 +1,19 @@
-# QuickBlaze parameters calibrated by fire-calibrate on the calibration set only
-# (testbed run fire-calibrate, seed 1: both streams detect both calibration fires with no
-# balloon alarm; mean delay 17.0 frames flame stream, 34.0 frames smoke stream)
+# QuickBlaze parameters chosen by `testbed run fire-calibrate-real --seed 1` (commit cd7329a,
+# 2026-12-23) on the 27 labelled real clips of ../shared/data/fire
+# (scenarios/labels/fire_shared.csv, at most 300 usable frames each) and the synthetic
+# calibration and hard sets at seed 1, by the rule of scenarios/runners/fire_calibrate_joint.py
+# (mean distractor frame error rate <= 1 %, none above 3 %, then the most real fire clips found).
+# In-sample: 3 of 10 real fire clips found, 0.0 % distractor frames flagged; leave-one-clip-out:
+# 1 of 10 found, 2.9 % (worst 23.7 %, D11). The parameters before (fire-calibrate on synthetic
+# videos alone) flagged 46.8 % of the real distractor frames. None of the suppression is on.
 color_balance: false
 motion:
   flame_initial_threshold: 40.0
-  smoke_threshold: 6.0
+  smoke_threshold: 40.0
   alpha: 0.02
+  flame_min_threshold: 0.0
 flame_color:
-  red_threshold: 200
+  red_threshold: 230
   saturation_threshold: 0.7
   intensity_threshold: 120
 smoke_color:
@@ -23,13 +29,37 @@ growth:
   frames: 8
   repeat_windows: true
 flow:
-  growth_threshold: 0.0
+  growth_threshold: 2.0
   frames: 8
   max_corners: 50
   quality: 0.01
   min_distance_px: 2.0
 turbulence:
   max_color_change: 60
-  omega_threshold: 0.25
+  omega_threshold: 1.0
   window_frames: 3
   min_area_px: 100.0
+suppression:
+  persistence:
+    enabled: false
+    frames: 5
+    window: 8
+    cell_px: 16
+  smoke_dynamics:
+    enabled: false
+    window_frames: 8
+    min_growth: 0.15
+    min_rise_px: 2.0
+    max_edge_ratio: 1.0
+    texture_min: 4.0
+    textured_fraction: 0.1
+    background_rate: 0.05
+  global_change:
+    enabled: false
+    pixel_change: 15.0
+    max_changed_fraction: 0.25
+    max_mean_shift: 6.0
+    hold_frames: 5
+    max_camera_shift_px: 0.5
+    camera_grid_px: 12
+    camera_min_textured: 0.25

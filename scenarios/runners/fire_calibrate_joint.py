@@ -239,8 +239,8 @@ def combined(setting: Setting, flames: list[QuickBlazeParams], smokes: list[Quic
     return replace(f, motion=replace(f.motion, smoke_threshold=s.motion.smoke_threshold),
                    smoke_color=s.smoke_color, turbulence=s.turbulence,
                    suppression=SuppressionParams(
-                       persistence=replace(persistence, enabled=(k, n) != (1, 1), frames=k,
-                                           window=n),
+                       persistence=persistence if (k, n) == (1, 1) else replace(
+                           persistence, enabled=True, frames=k, window=n),
                        smoke_dynamics=s.suppression.smoke_dynamics,
                        global_change=replace(guard, enabled=setting.guard)))
 
@@ -374,7 +374,8 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
 
     write_text_atomic(ctx.out_dir / "quickblaze.yaml",
                       "# QuickBlaze parameters chosen by fire-calibrate-real on the real clips "
-                      f"of {config.labels} and the synthetic sets {list(config.synthetic_sets)} "
+                      f"of {config.labels} and the synthetic sets "
+                      f"{', '.join(str(x) for x in config.synthetic_sets)} "
                       f"at seed {ctx.seed}\n" + yaml.safe_dump(d, sort_keys=False))
     chapter = Setting(*_chapter_setting(flames, smokes, config))
     final_scores = table[final]
@@ -572,7 +573,7 @@ def _report(m: dict, loo: list[dict], config: FireJointCalibrationConfig) -> str
            "## Sim and real side by side", "",
            "| parameters, data | fire clips found | median delay [frames] | mean distractor "
            "FER [%] | worst FER [%] | missed |", "|---|---|---|---|---|---|",
-           line("frozen before (chapter rule), real, in-sample",
+           line("frozen parameters (scenarios/params), real, in-sample",
                 m["frozen_before"]["real"]),
            line("chosen, real, leave-one-clip-out", m["leave_one_clip_out"]["real"]),
            line("chosen, real, in-sample", m["in_sample"]["real"]),
