@@ -49,9 +49,9 @@ class FireCommandConfig:
     ----------
     detector : FireDetector
     params : QuickBlazeParams
-        Default: the frozen parameters ``testbed run fire-calibrate`` chose on the calibration
-        set (``scenarios/params/quickblaze.yaml``); ``--params FILE`` replaces them, ``--set
-        params.KEY=VALUE`` changes one.
+        Default: the frozen parameters ``testbed run fire-calibrate-real`` chose on the shared
+        real clips and the synthetic calibration sets (``scenarios/params/quickblaze.yaml``);
+        ``--params FILE`` replaces them, ``--set params.KEY=VALUE`` changes one.
     write_video : bool
         Write ``annotated.mp4`` (red boxes flame, blue boxes smoke).
     """

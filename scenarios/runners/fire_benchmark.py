@@ -352,11 +352,12 @@ def _real_tables(sim: dict | None, real: dict | None, config: FireBenchmarkConfi
             f"| {timings.get('real_quickblaze_fps', math.nan):.0f} |", "",
             f"Real clips: labels `{real['labels']}`, at most {real['max_frames']} usable frames "
             f"each; missed: {', '.join(r['missed']) or 'none'}.", "",
-            "| real clip | kind | first alarm | delay | false frames | FER [%] |",
-            "|---|---|---|---|---|---|"]
+            "| real clip | kind | first alarm | delay | false frames | FER [%] | frame recall "
+            "[%] |", "|---|---|---|---|---|---|---|"]
     for c in real["clips"]:
         out.append(f"| {c['clip']} | {c['kind']} | {c['first_alarm']} | {c['delay_frames']} | "
-                   f"{c['false_frames']} | {pct(c['frame_error_rate'])} |")
+                   f"{c['false_frames']} | {pct(c['frame_error_rate'])} | "
+                   f"{pct(c['frame_recall'])} |")
     return "\n".join(out)
 
 

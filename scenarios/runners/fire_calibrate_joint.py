@@ -609,8 +609,8 @@ def _report(m: dict, loo: list[dict], config: FireJointCalibrationConfig) -> str
            f"Chosen on all clips: `{m['chosen_setting']}`", "",
            "## Leave one clip out, per real clip", "",
            "| clip | kind | frames | first alarm | delay | false frames | FER [%] | "
-           "chosen without it |",
-           "|---|---|---|---|---|---|---|---|"]
+           "frame recall [%] | chosen without it |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in loo:
         c = r["chosen"]
         brief = (f"R_T {c['red_threshold']}, I_T {c['intensity_threshold']}, T_min "
@@ -620,9 +620,11 @@ def _report(m: dict, loo: list[dict], config: FireJointCalibrationConfig) -> str
                  f"{int(c['global_change'])}, k/n {c['persistence'][0]}/{c['persistence'][1]}")
         out.append(f"| {r['clip']} | {r['kind']} | {r['frames']} | {r['first_alarm']} | "
                    f"{r['delay_frames']} | {r['false_frames']} | {_pct(r['frame_error_rate'])} | "
-                   f"{brief} |")
+                   f"{_pct(r['frame_recall'])} | {brief} |")
     out += ["", "FER: frame error rate, alarm frames / frames that can only be false (a "
-            "distractor's frames, a fire clip's frames before its first fire frame)."]
+            "distractor's frames, a fire clip's frames before its first fire frame). Frame "
+            "recall (annotated clips): of the frames whose truth shows fire, those whose alarm "
+            "lies on it."]
     return "\n".join(out)
 
 

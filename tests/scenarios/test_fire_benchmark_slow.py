@@ -13,7 +13,7 @@ pytestmark = pytest.mark.slow
 
 def test_quickblaze_detects_every_fire_without_false_alarms(tmp_path):
     """Seed 4, out of sample: all 20 fire videos detected, mean distractor frame error rate
-    <= 1 %, with the parameters frozen from fire-calibrate.
+    <= 1 %, with the frozen parameters (fire-calibrate-real at seed 1).
 
     fire-benchmark's tuning seeds are 1 (its videos share their seeds with the calibration
     set) and 2 (the bar fell short there, then the smoke grid was widened and
