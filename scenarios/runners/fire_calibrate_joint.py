@@ -13,13 +13,14 @@ distractor frames flagged on real CCTV clips). This runner searches one grid on 
   ``smoke_dynamics``), each setting run once per clip; then every flame x smoke x
   ``global_change`` x ``persistence`` combination is replayed from the streams' marks
   (:func:`scenarios.evaluation.fire.replay_alarms`, exact).
-- **Rule** (:func:`choose`). Over the clips of a fold: a setting is admissible when the mean frame
-  error rate over the distractors (and the pre-fire frames of fire clips) is at most
-  ``max_mean_fer`` and none exceeds ``max_fer``; among admissible settings the most real fire
-  clips detected wins (real data decides), then the most synthetic ones, then the smallest
-  median delay, then the chapter's values (Table 2.1) and the suppression off. With no
-  admissible setting, the fewest distractors above ``max_fer``, then the smallest mean rate,
-  then as before.
+- **Rule** (:func:`choose`). Over the clips of a fold: every synthetic fire video must be found
+  (the chapter's own rule on its calibration videos, 2.3); among the settings that do, the
+  smallest cost ``missed real fire clips + mean distractor FER [%] / fer_points_per_fire_clip``
+  wins (the mean over the real and synthetic distractors and the pre-fire frames of fire
+  clips; one fire clip found is worth ``fer_points_per_fire_clip`` points of false frames),
+  then the smallest median delay, then the chapter's values (Table 2.1) and the suppression
+  off. Issue 22's bounds (mean FER <= 1 %, none above 3 %) are reported against, not imposed:
+  on the shared clips no setting of the grid meets them and still finds fires.
 - **Leave one clip out.** For every real clip, the rule chooses on all other clips (real and
   synthetic) and the clip is scored with that choice: its figure never saw the clip. The
   parameters written to ``quickblaze.yaml`` are the rule's choice on all clips.
@@ -72,7 +73,7 @@ __all__ = ["FireJointCalibrationConfig", "Setting", "choose", "run"]
 @validated(max_frames=POSITIVE_INT, duration_s=POSITIVE, fps=POSITIVE, max_mean_fer=UNIT,
            max_fer=UNIT, red_threshold=BYTE, intensity_threshold=BYTE,
            flow_growth_threshold=NON_NEGATIVE, smoke_threshold=BYTE, omega_threshold=NON_NEGATIVE,
-           flame_min_threshold=BYTE, workers=POSITIVE_INT)
+           flame_min_threshold=BYTE, workers=POSITIVE_INT, fer_points_per_fire_clip=POSITIVE)
 class FireJointCalibrationConfig:
     """Configuration of the joint calibration (see the module docstring).
 
@@ -100,7 +101,9 @@ class FireJointCalibrationConfig:
     persistence : list of [k, n]
         Alarm persistence settings; ``[1, 1]`` is off (the chapter's rule).
     max_mean_fer, max_fer : float
-        The rule's bounds on the distractors' frame error rates (issue 22's goals: 1 %, 3 %).
+        Issue 22's goals on the distractors' frame error rates (1 %, 3 %), reported.
+    fer_points_per_fire_clip : float
+        The rule's exchange rate: points of mean distractor FER one real fire clip is worth.
     workers : int
         Processes running the streams' settings (results do not depend on it).
     """
@@ -125,6 +128,7 @@ class FireJointCalibrationConfig:
     persistence: list[list[int]] = field(default_factory=lambda: [[1, 1], [3, 5], [5, 8]])
     max_mean_fer: float = 0.01
     max_fer: float = 0.03
+    fer_points_per_fire_clip: float = 5.0
     workers: int = 2
 
 
@@ -258,16 +262,13 @@ def choose(table: dict[Setting, list[ClipScore]], keep: list[int],
         sub = [scores[i] for i in keep]
         rates = _false_rates(sub)
         mean = float(np.mean(rates)) if rates else 0.0
-        over = sum(r > config.max_fer for r in rates)
-        ok = mean <= config.max_mean_fer and over == 0
         fire = [s for s in sub if s.kind.has_fire]
-        real = sum(s.detected for s in fire if s.source == "real")
-        synthetic = sum(s.detected for s in fire if s.source != "real")
+        missed_real = sum(not s.detected for s in fire if s.source == "real")
+        missed_synthetic = sum(not s.detected for s in fire if s.source != "real")
         delays = [s.delay_frames for s in fire if s.delay_frames is not None]
         delay = float(np.median(delays)) if delays else math.inf
-        if ok:
-            return (0, 0, 0.0, -real, -synthetic, delay, closeness[setting])
-        return (1, over, mean, -real, -synthetic, delay, closeness[setting])
+        cost = missed_real + 100.0 * mean / config.fer_points_per_fire_clip
+        return (missed_synthetic > 0, round(cost, 9), delay, closeness[setting])
 
     return min(table.items(), key=key)[0]
 
@@ -390,7 +391,8 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
         "chosen": d, "chosen_setting": _describe(final, flames, smokes),
         "in_sample": {"real": summarise(final_scores[:nr]),
                       "synthetic": summarise(final_scores[nr:nr + ns])},
-        "leave_one_clip_out": {"real": summarise(loo_scores), "per_clip": loo},
+        "leave_one_clip_out": {"real": summarise(loo_scores), "per_clip": loo,
+                               "goals": _goals(summarise(loo_scores), config)},
         "frozen_before": {"real": summarise(table[chapter][:nr]) if chapter in table else None,
                           "setting": _describe(chapter, flames, smokes)},
         "sim_vs_real": {"spearman_mean_distractor_fer": rank, "combinations": len(sim_fer),
@@ -405,6 +407,20 @@ def run(config: FireJointCalibrationConfig, ctx: RunContext) -> RunOutcome:
 
 #: frame error rate ceilings of the trade-off table
 CEILINGS = (0.01, 0.03, 0.05, 0.10, 0.20, 1.0)
+
+
+def _goals(s: dict, config: FireJointCalibrationConfig) -> dict:
+    """Issue 22's goals on a summary.
+
+    The bounds on the distractors' frame error rates, and every fire clip found but the 40 m
+    distant F01.
+    """
+    mean, worst = s["mean_distractor_frame_error_rate"], s["max_distractor_frame_error_rate"]
+    return {"mean_fer_at_most": config.max_mean_fer,
+            "mean_fer_met": mean is not None and mean <= config.max_mean_fer,
+            "worst_fer_at_most": config.max_fer,
+            "worst_fer_met": worst is not None and worst <= config.max_fer,
+            "all_fire_but_f01_found": not [c for c in s["missed"] if not c.startswith("F01")]}
 
 
 def _trade_off(table: dict[Setting, list[ClipScore]], idx: list[int],
@@ -578,6 +594,11 @@ def _report(m: dict, loo: list[dict], config: FireJointCalibrationConfig) -> str
            line("chosen, real, leave-one-clip-out", m["leave_one_clip_out"]["real"]),
            line("chosen, real, in-sample", m["in_sample"]["real"]),
            line("chosen, synthetic, in-sample", m["in_sample"]["synthetic"]), "",
+           f"Goals, leave-one-clip-out: mean distractor FER <= "
+           f"{100 * config.max_mean_fer:g} %: {m['leave_one_clip_out']['goals']['mean_fer_met']}; "
+           f"none above {100 * config.max_fer:g} %: "
+           f"{m['leave_one_clip_out']['goals']['worst_fer_met']}; every fire clip but F01 "
+           f"found: {m['leave_one_clip_out']['goals']['all_fire_but_f01_found']}.", "",
            f"Spearman rank correlation of the mean distractor frame error rate, synthetic vs "
            f"real, over the {m['sim_vs_real']['combinations']} combinations: "
            + ", ".join(f"{k} {'-' if v is None else round(v, 3)}"
