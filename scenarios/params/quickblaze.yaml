@@ -1,19 +1,19 @@
-# QuickBlaze parameters chosen by `testbed run fire-calibrate-real --seed 1` (commit cd7329a,
-# 2026-12-23) on the 27 labelled real clips of ../shared/data/fire
-# (scenarios/labels/fire_shared.csv, at most 300 usable frames each) and the synthetic
-# calibration and hard sets at seed 1, by the rule of scenarios/runners/fire_calibrate_joint.py
-# (mean distractor frame error rate <= 1 %, none above 3 %, then the most real fire clips found).
-# In-sample: 3 of 10 real fire clips found, 0.0 % distractor frames flagged; leave-one-clip-out:
-# 1 of 10 found, 2.9 % (worst 23.7 %, D11). The parameters before (fire-calibrate on synthetic
-# videos alone) flagged 46.8 % of the real distractor frames. None of the suppression is on.
+# QuickBlaze parameters chosen by `testbed run fire-calibrate-real --seed 1` (2026-12-23) on the
+# 27 labelled real clips of ../shared/data/fire (scenarios/labels/fire_shared.csv, at most 300
+# usable frames each) and the synthetic calibration and hard sets at seed 1, by the rule of
+# scenarios/runners/fire_calibrate_joint.py (every synthetic fire found, then the fewest missed
+# real fire clips + mean distractor FER / 5 points). Smoke dynamics and alarm persistence (3 of
+# 5 frames) are on. In-sample: 7 of 10 real fire clips found, 16.8 % of the real distractor
+# frames flagged; leave-one-clip-out: 4 of 10, 19.1 % (the parameters before, chosen on
+# synthetic videos alone: 8 of 10, 46.8 %). Issue 22's goals (<= 1 %) are not met.
 color_balance: false
 motion:
   flame_initial_threshold: 40.0
-  smoke_threshold: 40.0
+  smoke_threshold: 6.0
   alpha: 0.02
   flame_min_threshold: 0.0
 flame_color:
-  red_threshold: 230
+  red_threshold: 200
   saturation_threshold: 0.7
   intensity_threshold: 120
 smoke_color:
@@ -29,24 +29,24 @@ growth:
   frames: 8
   repeat_windows: true
 flow:
-  growth_threshold: 2.0
+  growth_threshold: 0.0
   frames: 8
   max_corners: 50
   quality: 0.01
   min_distance_px: 2.0
 turbulence:
   max_color_change: 60
-  omega_threshold: 1.0
+  omega_threshold: 0.25
   window_frames: 3
   min_area_px: 100.0
 suppression:
   persistence:
-    enabled: false
-    frames: 5
-    window: 8
+    enabled: true
+    frames: 3
+    window: 5
     cell_px: 16
   smoke_dynamics:
-    enabled: false
+    enabled: true
     window_frames: 8
     min_growth: 0.15
     min_rise_px: 2.0
