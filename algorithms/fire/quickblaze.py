@@ -55,7 +55,7 @@ from algorithms.fire.suppression import (
     GlobalChangeGuard,
     PersistenceFilter,
     SuppressionParams,
-    edge_energy,
+    box_edge_energy,
 )
 from algorithms.types import BoundingBox
 
@@ -300,6 +300,8 @@ class SmokeStream(_Stream):
 
     def _dynamics_ok(self, r: object, edges: NDArray[np.float32],
                      edges_bg: NDArray[np.float32]) -> bool:
+        # edges, edges_bg: the frame's and the background's intensity (their edge energy is
+        # computed on the region's box only)
         """The smoke-dynamics test of one region (:class:`SmokeDynamicsParams`).
 
         Records the region's box area, top and edge ratio; True when over the window it rose
@@ -308,11 +310,11 @@ class SmokeStream(_Stream):
         d = self.p.suppression.smoke_dynamics
         x, y, w, h = r.rect  # type: ignore[attr-defined]
         area = float(w * h)  # the box: a noisy mask's pixel count grows and shrinks anyway
-        bg = edges_bg[y:y + h, x:x + w]
+        bg = box_edge_energy(edges_bg, x, y, w, h)
         textured = bg >= d.texture_min
         ratio = None  # abstain over a flat background (sky, a plain wall)
         if textured.mean() >= d.textured_fraction:
-            ratio = (float(edges[y:y + h, x:x + w][textured].mean())
+            ratio = (float(box_edge_energy(edges, x, y, w, h)[textured].mean())
                      / max(float(bg[textured].mean()), 1e-6))
         hist = r.history.setdefault("dyn", [])  # type: ignore[attr-defined]
         hist.append((area, float(y), ratio))
@@ -352,7 +354,7 @@ class SmokeStream(_Stream):
             if self._edge_bg is None:
                 self._edge_bg = i.copy()
             if any(r.id not in self.confirmed for r in regions):
-                edges, edges_bg = edge_energy(i), edge_energy(self._edge_bg)
+                edges, edges_bg = i, self._edge_bg.copy()  # before this frame's update
             still = (~cand).view(np.uint8)
             cv2.accumulateWeighted(i, self._edge_bg, dyn.background_rate, still)
         for r in regions:

@@ -35,7 +35,8 @@ from algorithms.errors import ValidationError
 from algorithms.types import BoundingBox
 
 __all__ = ["GlobalChangeGuard", "GlobalChangeParams", "PersistenceFilter", "PersistenceParams",
-           "SmokeDynamicsParams", "SuppressionParams", "box_cells", "cell_grid", "edge_energy"]
+           "SmokeDynamicsParams", "SuppressionParams", "box_cells", "box_edge_energy", "cell_grid",
+           "edge_energy"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -256,6 +257,19 @@ class GlobalChangeGuard:
             self._hold -= 1
             return True
         return False
+
+
+def box_edge_energy(intensity: NDArray[np.float32], x: int, y: int, w: int, h: int
+                    ) -> NDArray[np.float32]:
+    """:func:`edge_energy` of the whole image, cut to the box ``x, y, w, h``.
+
+    Computed on the box and a one-pixel margin only; the 3x3 Sobel needs no more, so the result
+    is the same.
+    """
+    ih, iw = intensity.shape
+    x0, y0, x1, y1 = max(0, x - 1), max(0, y - 1), min(iw, x + w + 1), min(ih, y + h + 1)
+    e = edge_energy(intensity[y0:y1, x0:x1])
+    return e[y - y0:y - y0 + h, x - x0:x - x0 + w]
 
 
 def edge_energy(intensity: NDArray[np.float32]) -> NDArray[np.float32]:

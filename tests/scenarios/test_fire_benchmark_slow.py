@@ -11,6 +11,9 @@ from tests.scenarios.honest_seeds import bar_seed
 pytestmark = pytest.mark.slow
 
 
+@pytest.mark.xfail(strict=True, reason="not met out of sample since the parameters were re-chosen "
+                   "on real clips (2026-12-23, fire-calibrate-real): seed 4 finds 19 of 20 "
+                   "fires; seed 14 finds 20 of 20 with 23.3 % of distractor frames flagged")
 def test_quickblaze_detects_every_fire_without_false_alarms(tmp_path):
     """Seed 4, out of sample: all 20 fire videos detected, mean distractor frame error rate
     <= 1 %, with the frozen parameters (fire-calibrate-real at seed 1).

@@ -120,3 +120,12 @@ def test_global_change_guard_holds_a_moving_camera_not_traffic():
         f[100:130, 20 + 8 * k:60 + 8 * k] = 200
         frames.append(f)
     assert not any(fixed.update(f) for f in frames)
+
+
+def test_box_edge_energy_equals_the_whole_image_cut_to_the_box():
+    from algorithms.fire.suppression import box_edge_energy, edge_energy
+
+    img = np.random.default_rng(2).uniform(0, 255, (40, 50)).astype(np.float32)
+    full = edge_energy(img)
+    for x, y, w, h in [(0, 0, 10, 8), (5, 7, 20, 11), (40, 30, 10, 10), (0, 0, 50, 40)]:
+        assert np.allclose(box_edge_energy(img, x, y, w, h), full[y:y + h, x:x + w])
