@@ -15,7 +15,6 @@ agree frame for frame).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -29,18 +28,18 @@ from algorithms.fire.suppression import (
     GlobalChangeGuard,
     GlobalChangeParams,
     PersistenceParams,
-    SuppressionParams,
     box_cells,
     cell_grid,
 )
 from algorithms.types import BoundingBox
 from recordings.errors import RecordingFormatError
 from recordings.fire_annotations import read_fire_annotations
-from recordings.fire_labels import ClipClass, FireClipLabel
+from recordings.fire_labels import ClipClass, FireClipLabel, read_fire_labels
 from recordings.video import VideoReader
 
-__all__ = ["ClipScore", "LoadedClip", "guard_flags", "load_clip", "replay_alarms",
-           "replay_alarm_cells", "run_detector", "score_flags", "stream_marks", "summarise"]
+__all__ = ["ClipScore", "LoadedClip", "guard_flags", "load_clip", "read_labelled_clips",
+           "replay_alarm_cells", "replay_alarms", "run_detector", "score_flags", "stream_marks",
+           "summarise"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -187,6 +186,24 @@ def _recall(clip: LoadedClip, cells: NDArray[np.bool_] | None, cell_px: int
     return float((grid & cells[index]).any(axis=(1, 2)).mean()), int(index.size)
 
 
+def read_labelled_clips(labels: str, clips: str, setting: str = "clips"
+                        ) -> list[FireClipLabel]:
+    """The labels of a scenario's ``labels`` CSV, clips resolved in its ``clips`` folder.
+
+    Both settings are relative to the repository root unless absolute; a missing folder is a
+    :class:`ConfigError` naming ``setting``.
+    """
+    from scenarios import repo_path
+    from scenarios.config import ConfigError
+
+    folder = repo_path(clips)
+    if not folder.is_dir():
+        raise ConfigError(f"{setting}: folder {folder} not found (the real clips the labels "
+                          "name; the shared ones live in ../shared/data/fire beside the "
+                          "repository)")
+    return read_fire_labels(repo_path(labels), folder)
+
+
 def score_flags(clip: LoadedClip, flags: Sequence[bool] | NDArray[np.bool_],
                 cells: NDArray[np.bool_] | None = None, cell_px: int = 16) -> ClipScore:
     """Score per-frame alarms of one clip.
@@ -328,14 +345,3 @@ def summarise(scores: Sequence[ClipScore]) -> dict:
             "pre_fire_false_frames": sum(s.false_frames for s in fire),
             "mean_frame_recall": float(np.mean(recall)) if recall else None,
             "annotated_clips": len(recall)}
-
-
-def suppression_off(params: QuickBlazeParams) -> QuickBlazeParams:
-    """``params`` with every suppression part off (the chapter's alarm rule)."""
-    return replace(params, suppression=SuppressionParams())
-
-
-def fps_of(frames: int, seconds: float) -> float:
-    """Frames per second (NaN when nothing was timed)."""
-    return frames / seconds if seconds > 0 else math.nan
-

@@ -302,8 +302,13 @@ def run(config: FireBenchmarkConfig, ctx: RunContext) -> RunOutcome:
 def _score_real(config: FireBenchmarkConfig, params: QuickBlazeParams, ctx: RunContext
                 ) -> dict | None:
     """QuickBlaze on the labelled real clips (None when they are off or absent)."""
-    from recordings.fire_labels import read_fire_labels
-    from scenarios.evaluation.fire import load_clip, run_detector, summarise
+    from scenarios.evaluation.fire import (
+        load_clip,
+        read_labelled_clips,
+        run_detector,
+        summarise,
+    )
+
     if config.real == RealClips.SKIP:
         return None
     folder = repo_path(config.real_clips)
@@ -311,7 +316,7 @@ def _score_real(config: FireBenchmarkConfig, params: QuickBlazeParams, ctx: RunC
         if config.real == RealClips.REQUIRE:
             raise ConfigError(f"real_clips: folder {folder} not found (real: require)")
         return {"absent": str(folder)}
-    labels = read_fire_labels(repo_path(config.real_labels), folder)
+    labels = read_labelled_clips(config.real_labels, config.real_clips, "real_clips")
     scores, busy, frames = [], 0.0, 0
     for i, lab in enumerate(labels):
         clip = load_clip(lab, params.analysis_size, config.real_max_frames)

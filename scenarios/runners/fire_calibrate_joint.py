@@ -51,12 +51,13 @@ from algorithms.fire.suppression import (
 from recordings.errors import RecordingFormatError
 from recordings.fire_labels import ClipClass, read_fire_labels
 from scenarios import repo_path
-from scenarios.config import ConfigError, to_dict
+from scenarios.config import to_dict
 from scenarios.evaluation.fire import (
     ClipScore,
     LoadedClip,
     guard_flags,
     load_clip,
+    read_labelled_clips,
     replay_alarm_cells,
     score_flags,
     stream_marks,
@@ -147,11 +148,8 @@ def _real_clips(config: FireJointCalibrationConfig, size: tuple[int, int],
     if not config.labels:
         return []
     labels_path = repo_path(config.labels)
-    clips = repo_path(config.clips) if config.clips else None
-    if clips is not None and not clips.is_dir():
-        raise ConfigError(f"clips: folder {clips} not found (the real clips the labels name; "
-                          "the shared clips live in ../shared/data/fire beside the repository)")
-    labels = read_fire_labels(labels_path, clips)
+    labels = (read_labelled_clips(config.labels, config.clips) if config.clips
+              else read_fire_labels(labels_path))
     out = []
     for i, lab in enumerate(labels):
         try:

@@ -17,10 +17,14 @@ import numpy as np
 
 from algorithms.checks import POSITIVE, POSITIVE_INT, UNIT, validated
 from algorithms.fire.quickblaze import FireDetector
-from recordings.fire_labels import ClipClass, read_fire_labels
-from scenarios import repo_path
-from scenarios.config import ConfigError
-from scenarios.evaluation.fire import LoadedClip, load_clip, run_detector, summarise
+from recordings.fire_labels import ClipClass
+from scenarios.evaluation.fire import (
+    LoadedClip,
+    load_clip,
+    read_labelled_clips,
+    run_detector,
+    summarise,
+)
 from scenarios.runner import RunContext, RunOutcome
 from scenarios.runners.fire_benchmark import load_quickblaze_params
 
@@ -89,11 +93,7 @@ def composite_clip(clip: LoadedClip, kind: str, rng: np.random.Generator, fps: f
 def run(config: FireCompositeConfig, ctx: RunContext) -> RunOutcome:
     """Composite, detect, tabulate."""
     params = load_quickblaze_params(config.params)
-    folder = repo_path(config.clips)
-    if not folder.is_dir():
-        raise ConfigError(f"clips: folder {folder} not found (the real clips to composite "
-                          "over; the shared ones live in ../shared/data/fire)")
-    labels = [lab for lab in read_fire_labels(repo_path(config.labels), folder)
+    labels = [lab for lab in read_labelled_clips(config.labels, config.clips)
               if not lab.kind.has_fire]
     rng = ctx.rng(0)
     kinds = ("both", "flame", "smoke")
