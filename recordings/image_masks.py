@@ -6,7 +6,7 @@
   ``img_001.png``, also ``img_001_mask.png`` / ``img_001_L.png``), where a pixel is foreground
   when any channel is non-zero (or equals ``color`` when given, as in label images that code
   classes by colour); or a VIA annotation file (VGG Image Annotator JSON, ``polygon``, ``rect``,
-  ``circle`` and ``ellipse`` regions) that names the images.
+  ``circle`` and ``ellipse`` regions; or its CSV export) that names the images.
 
 Masks must have the image's size; an image without a mask is an error naming it.
 """
@@ -27,7 +27,8 @@ from recordings.errors import RecordingFormatError
 from recordings.text import read_text_file
 
 __all__ = ["IMAGE_SUFFIXES", "LabeledImage", "MaskSource", "SkippedImage", "image_files",
-           "list_images", "read_image", "read_image_masks", "read_mask_for", "write_mask_png"]
+           "list_images", "read_image", "read_image_masks", "read_mask_for", "via_regions",
+           "write_mask_png"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 _MASK_SUFFIXES = ("", "_mask", "_L", "-mask", "_gt")
@@ -158,9 +159,45 @@ def _read_mask(path: Path, shape: tuple[int, int], color: Sequence[int] | None
     return m.reshape(shape[0], shape[1], -1).any(axis=2)
 
 
-def _via_masks(path: Path) -> dict[str, list[dict]]:
+def _via_csv(path: Path, text: str) -> dict[str, list[dict]]:
+    import csv
+    import io
+
+    rows = list(csv.DictReader(io.StringIO(text)))
+    need = {"filename", "region_shape_attributes"}
+    if not rows or not need <= set(rows[0]):
+        raise RecordingFormatError(f"{path}: expected a VIA CSV export with the columns "
+                                   f"{', '.join(sorted(need))}")
+    out: dict[str, list[dict]] = {}
+    for n, row in enumerate(rows, 2):
+        shapes = out.setdefault(row["filename"] or "", [])
+        text_shape = (row["region_shape_attributes"] or "").strip()
+        if text_shape in ("", "{}"):
+            continue  # an image annotated as holding no region
+        try:
+            shape = json.loads(text_shape)
+        except json.JSONDecodeError as exc:
+            raise RecordingFormatError(f"{path}: line {n}: region_shape_attributes: not JSON "
+                                       f"({exc.msg})") from None
+        if not isinstance(shape, dict):
+            raise RecordingFormatError(f"{path}: line {n}: region_shape_attributes: expected a "
+                                       "JSON object")
+        shapes.append(shape)
+    return out
+
+
+def via_regions(path: str | os.PathLike[str]) -> dict[str, list[dict]]:
+    """The regions of a VIA annotation file: image file name -> ``shape_attributes`` dicts.
+
+    Reads the JSON project file or region export (regions a list, or VIA 1.x's object) and the
+    CSV export (one row per region, ``region_shape_attributes`` JSON).
+    """
+    path = Path(path)
+    text = read_text_file(path, "a VIA annotation file (JSON or CSV)")
+    if path.suffix.lower() == ".csv":
+        return _via_csv(path, text)
     try:
-        data = json.loads(read_text_file(path, "a VIA annotation file (JSON)"))
+        data = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as exc:
         raise RecordingFormatError(f"{path}: not a VIA annotation file ({exc})") from None
     if isinstance(data, dict) and "_via_img_metadata" in data:
@@ -249,7 +286,7 @@ class MaskSource:
     def __init__(self, masks: str | os.PathLike[str], *,
                  color: Sequence[int] | None = None) -> None:
         self.path = Path(masks)
-        self.via = _via_masks(self.path) if self.path.is_file() else None
+        self.via = via_regions(self.path) if self.path.is_file() else None
         if self.via is None and not self.path.is_dir():
             raise RecordingFormatError(f"{self.path}: no such mask folder or VIA annotation "
                                        "file")
