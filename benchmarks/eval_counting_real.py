@@ -26,11 +26,10 @@ from pathlib import Path
 import numpy as np
 from _report import SHARED_DATA, emit, machine  # noqa: E402  (benchmarks/ helper)
 
+from algorithms.counting import NATIVE_FRUIT_PX
 from scenarios.commands.count import CountCommandConfig, CountMethod, count_files
 
 DATA = SHARED_DATA / "fruit"
-#: a 10 cm fruit 2 m from the chapter's camera, in native (4752 px wide) pixels
-NATIVE_FRUIT_PX = 170.0
 
 
 def _yolo(folder: Path) -> list[tuple[Path, int, float]]:

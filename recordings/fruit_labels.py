@@ -93,8 +93,10 @@ class FruitInstance:
     label: str = ""
 
     def draw(self, canvas: NDArray, value: int, point_radius_px: float) -> None:
-        """Paint the instance into ``canvas`` (H, W) with ``value``; a box as its inscribed
-        ellipse, a point as a disc of ``point_radius_px``."""
+        """Paint the instance into ``canvas`` (H, W) with ``value``.
+
+        A box is drawn as its inscribed ellipse, a point as a disc of ``point_radius_px``.
+        """
         g = self.geometry
         if self.kind == "polygon":
             cv2.fillPoly(canvas, [np.round(g).astype(np.int32)], int(value))

@@ -365,6 +365,27 @@ def _cmd_count(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_count_train(args: argparse.Namespace) -> int:
+    from scenarios.commands.count_train import train_from_labels
+
+    config = _command_config(args)
+    if args.show_config:
+        return _show_config(config)
+    progress, close = _progress_bar()
+    try:
+        r = train_from_labels(args.images, args.labels, args.out, config, force=args.force,
+                              skip_bad=args.skip_bad, progress=progress)
+    finally:
+        close()
+    _warn_skipped(r.skipped, f"{args.out}/model.json")
+    m = r.meta
+    weak = "; pixel labels drawn from boxes/points (weak)" if m["weak_pixel_labels"] else ""
+    print(f"count train: methods {', '.join(m['methods'])} on {len(m['images'])} images "
+          f"({sum(i['fruit'] for i in m['images'])} fruit, {m['label_format']} labels{weak}) "
+          f"in {m['train_s']:.0f} s; model in {args.out}")
+    return 0
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
@@ -510,6 +531,28 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--skip-bad", action="store_true", help="leave out (and list) images that "
                    "cannot be read, instead of stopping")
     s.set_defaults(func=_cmd_count)
+    s = sub.add_parser("count-train", help="train counting models A-D on labelled images "
+                       "(also spelt: testbed count train)")
+    s.add_argument("--images", required=True, help="folder of images")
+    s.add_argument("--labels", required=True, help="label file (COCO/VIA JSON, VIA CSV, points "
+                   "CSV) or folder of per-image files matched by stem (YOLO .txt, VOC .xml, "
+                   "ACFR circle/box CSV, points CSV, polygon JSON, masks)")
+    s.add_argument("--out", required=True, help="model folder to write: absent, or an earlier "
+                   "count-train folder replaced with --force")
+    s.add_argument("--force", action="store_true", help="replace an earlier model at --out")
+    s.add_argument("--skip-bad", action="store_true", help="leave out (and list) images or "
+                   "label files that cannot be read, instead of stopping")
+    _add_config_options(s, "scenarios.commands.count_train:CountTrainConfig", [
+        _Option("--method", "method", "all, A, B, C or D (D trains C too)"),
+        _Option("--format", "label_format", "label format (auto: told apart by the files)"),
+        _Option("--scale", "scale", "image width / 4752 (null: from the labelled fruit sizes)"),
+        _Option("--fruit-size", "fruit_size_px", "median fruit length in pixels, for point "
+                "labels"),
+        _Option("--allow-unlabelled", "allow_unlabelled", "an image without a label file has "
+                "no fruit", const=True),
+        _Option("--no-calibrate", "calibrate", "keep the chapter's thresholds", const=False),
+        _Option("--seed", "seed", "seed of the pixel sampling, dictionary and SVM")])
+    s.set_defaults(func=_cmd_count_train)
     s = sub.add_parser("segment", help="dense fruit segmentation on image files (chapter 4)")
     seg = s.add_subparsers(dest="segment_command", required=True)
     t = seg.add_parser("train", help="train a model on an image + mask folder")
@@ -577,6 +620,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``testbed`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:2] == ["count", "train"]:  # the sub-command of count, spelt as the issue asks
+        argv = ["count-train", *argv[2:]]
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")

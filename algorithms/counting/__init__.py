@@ -24,11 +24,14 @@ from numpy.typing import NDArray
 from algorithms.checks import check_rgb
 from algorithms.errors import ValidationError
 
-__all__ = ["NATIVE_WIDTH_PX", "CountResult", "FruitDetection", "check_mask", "check_rgb",
+__all__ = ["NATIVE_FRUIT_PX", "NATIVE_WIDTH_PX", "CountResult", "FruitDetection", "check_mask", "check_rgb",
            "check_scale", "scale_for"]
 
 #: width of the Canon 50D images of chapter 5 (4752 x 3168, 5.2.1)
 NATIVE_WIDTH_PX = 4752
+#: length of a mango in those images: a 10 cm fruit 2 m from the camera (5.2.1's geometry),
+#: in native pixels; the fruit size a real image's labels are compared with to find its scale
+NATIVE_FRUIT_PX = 170.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -3,11 +3,14 @@
 ``testbed count IMAGES... --method A|B|C|D [--model DIR] [--scale S] [--out DIR]`` writes
 ``counts.csv`` (``image,count``, one row per image) and ``<stem>_overlay.png`` (detections
 outlined). Methods B-D need trained models: ``--model DIR`` names a folder written by
-:func:`save_models` (``method_b.npz``, ``segmenter.npz``, ``method_c.json``); without it the
+:func:`save_models` (``method_b.npz``, ``segmenter.npz``, ``method_c.json``) or by ``testbed
+count train`` on the user's labelled images (:mod:`scenarios.commands.count_train`, which adds
+``model.json`` with the methods it holds and its scale rule); without it the
 testbed trains them on its own synthetic calibration set (:func:`sim.mango.image_set`, seed 1)
 the first time and keeps them in ``$XDG_CACHE_HOME/vismon/mango-models-v1-r3`` (default
 ``~/.cache``). ``--scale`` is the image width over the native 4752-px width of the chapter's
-camera, which sizes every pixel parameter; by default it is the image's own width / 4752, i.e.
+camera, which sizes every pixel parameter; by default it is the model's scale rule (a ``count
+train`` model measured its fruit size on the labels), else the image's own width / 4752, i.e.
 the image is taken to be a whole frame of that camera.
 """
 
@@ -53,55 +56,90 @@ def default_model_dir() -> Path:
     return base / "vismon" / f"mango-models-v{MODEL_VERSION}-r{DEFAULT_RECIPE}"
 
 
+def write_models(models: dict, folder: Path, meta: dict[str, Any] | None = None) -> None:
+    """Write the models that ``models`` holds into an existing (temporary) folder.
+
+    ``method_b.npz`` (B's classifier), ``segmenter.npz`` (C's segmenter) when C was trained,
+    ``method_c.json`` (the parameters of A, C and A inside D, versioned) and, with ``meta``,
+    ``model.json`` (how a ``count train`` model was made: methods, labels, scale rule).
+    """
+    if "B" in models:
+        models["B"].save(folder / "method_b.npz")
+    if "C" in models:
+        models["C"].save(folder / "segmenter.npz")
+    params: dict[str, Any] = {"version": MODEL_VERSION}
+    if models.get("method_c_params") is not None:
+        params["method_c"] = asdict(models["method_c_params"])
+    for k in ("method_a", "method_a_d"):
+        if models.get(k) is not None:
+            params[k] = asdict(models[k])
+    (folder / "method_c.json").write_text(json.dumps(params, indent=2))
+    if meta is not None:
+        (folder / "model.json").write_text(json.dumps(meta, indent=2) + "\n")
+
+
 def save_models(models: dict, folder: str | Path) -> Path:
-    """Write method B's classifier, method C's segmenter and C's parameters to a folder.
+    """Write method B's classifier, method C's segmenter and the parameters to a folder.
 
     The folder is assembled beside its target and renamed into place when complete
     (:func:`recordings.atomic.atomic_dir`), so an error leaves no partial folder behind.
     """
     folder = Path(folder)
     with atomic_dir(folder) as tmp:
-        models["B"].save(tmp / "method_b.npz")
-        models["C"].save(tmp / "segmenter.npz")
-        meta = {"version": MODEL_VERSION, "method_c": asdict(models["method_c_params"])}
-        for k in ("method_a", "method_a_d"):
-            if models.get(k) is not None:
-                meta[k] = asdict(models[k])
-        (tmp / "method_c.json").write_text(json.dumps(meta, indent=2))
+        write_models(models, tmp)
     return folder
 
 
+_MODEL_FILES = {"B": "method_b.npz", "C": "segmenter.npz", "D": "segmenter.npz"}
+
+
 def load_models(folder: str | Path) -> dict:
-    """Read a folder written by :func:`save_models`; a wrong folder names the missing file."""
+    """Read a folder written by :func:`save_models` or ``count train``.
+
+    A folder of the default models holds every file; a ``count train`` folder holds those of
+    the methods its ``model.json`` lists. A wrong folder names the missing file; the methods a
+    folder can count with are in the result's ``"methods"``.
+    """
     from algorithms.counting.method_b import MethodB
     from algorithms.counting.method_c import MethodCParams
     from algorithms.segmentation.dense import DenseSegmenter
+    from scenarios.commands.count_train import read_model_meta
 
     folder = Path(folder)
-    need = ("method_b.npz", "segmenter.npz", "method_c.json")
+    if not folder.is_dir():
+        raise RecordingFormatError(f"{folder}: no such counting model folder")
+    meta = read_model_meta(folder)
+    methods = list(meta.get("methods", [])) if meta else ["A", "B", "C", "D"]
+    need = [*sorted({_MODEL_FILES[m] for m in methods if m in _MODEL_FILES}), "method_c.json"]
     for name in need:
         if not (folder / name).is_file():
             raise RecordingFormatError(f"{folder}: not a counting model folder ({name} missing; "
                                        f"expected {', '.join(need)})")
     try:
-        meta = json.loads(read_text_file(folder / "method_c.json", "method C's parameters "
-                                         "(JSON)"))
-        if not isinstance(meta, dict):
-            raise ValueError(f"expected a JSON object, got {type(meta).__name__}")
-        if meta.get("version") != MODEL_VERSION:
-            raise ValueError(f"version {meta.get('version')!r}, expected {MODEL_VERSION}")
-        params = MethodCParams(**meta["method_c"])
+        params = json.loads(read_text_file(folder / "method_c.json", "method C's parameters "
+                                           "(JSON)"))
+        if not isinstance(params, dict):
+            raise ValueError(f"expected a JSON object, got {type(params).__name__}")
+        if params.get("version") != MODEL_VERSION:
+            raise ValueError(f"version {params.get('version')!r}, expected {MODEL_VERSION}")
         from algorithms.counting.method_a import MethodAParams
 
-        extra = {k: MethodAParams(**{n: tuple(v) if isinstance(v, list) else v
-                                     for n, v in meta[k].items()})
-                 for k in ("method_a", "method_a_d") if k in meta}
+        extra: dict[str, Any] = {k: MethodAParams(**{n: tuple(v) if isinstance(v, list) else v
+                                                     for n, v in params[k].items()})
+                                 for k in ("method_a", "method_a_d") if k in params}
+        if "method_c" in params:
+            extra["method_c_params"] = MethodCParams(**params["method_c"])
+        elif "C" in methods:
+            raise KeyError("method_c")
     except (ValueError, KeyError, TypeError, AttributeError, RecursionError) as exc:
         raise RecordingFormatError(f"{folder / 'method_c.json'}: not a method C parameter file "
                                    f"({exc})") from None
-    return {"B": MethodB.load(folder / "method_b.npz"),
-            "C": DenseSegmenter.load(folder / "segmenter.npz"), "method_c_params": params,
-            **extra}
+    out: dict[str, Any] = {"methods": methods, "meta": meta, **extra}
+    if "B" in methods:
+        out["B"] = MethodB.load(folder / "method_b.npz")
+    if "C" in methods or "D" in methods:
+        out["C"] = DenseSegmenter.load(folder / "segmenter.npz")
+    return out
 
 
 def _default_models(progress: Progress | None) -> dict:
@@ -217,10 +255,19 @@ def count_files(images: Sequence[str | Path], out: str | Path, config: CountComm
     # the output folder is claimed before the models are trained or loaded (minutes)
     with output_folder(out, "count", inputs=[*images, model]) as tmp:
         models: dict = {}
-        if method != "A":
-            models = load_models(model) if model is not None else _default_models(progress)
+        if model is not None:
+            models = load_models(model)
+            if method.value not in models["methods"]:
+                raise RecordingFormatError(f"{model}: holds no model of method {method.value} "
+                                           f"(trained: {', '.join(models['methods'])}); "
+                                           "train it with testbed count train --method")
+        elif method != "A":
+            models = _default_models(progress)
         if method in ("A", "D") and "method_a" not in models and model is None:
             models = _default_models(progress)  # A's thresholds are calibrated too
+        from scenarios.commands.count_train import model_scale
+
+        meta = models.get("meta")
         counting = models_config(models)
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -237,7 +284,8 @@ def count_files(images: Sequence[str | Path], out: str | Path, config: CountComm
                     raise
                 skipped.append(SkippedImage(f, str(exc)))
                 continue
-            s = config.scale if config.scale is not None else rgb.shape[1] / NATIVE_WIDTH_PX
+            s = config.scale if config.scale is not None else \
+                model_scale(meta, rgb.shape[1]) or rgb.shape[1] / NATIVE_WIDTH_PX
             res = count_image(method.value, rgb, s, models, counting)
             w.writerow([f.name, res.count])
             rows.append({"image": str(f), "count": res.count,
