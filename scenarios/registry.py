@@ -70,6 +70,7 @@ RUNNERS: dict[str, RunnerEntry] = {
     "ellipsoid_robustness": RunnerEntry("scenarios.runners.ellipsoid_robustness:run",
                                         Family.RECONSTRUCTION),
     "mango_counting": RunnerEntry("scenarios.runners.mango_counting:run", Family.COUNTING),
+    "fruit_count_real": RunnerEntry("scenarios.runners.fruit_count_real:run", Family.COUNTING),
 }
 
 

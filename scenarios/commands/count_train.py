@@ -86,6 +86,10 @@ class CountTrainConfig:
         Tune the thresholds on the labelled images (5.2.3); off keeps the chapter's values.
     seed : int
         Seed of B's pixel sampling and C's dictionary and SVM.
+    neighbour_candidates : list of int
+        Method C's neighbourhood sizes N tried (5.2.4 chose N = 1); with more than one, each is
+        scored by a two-fold cross-validation inside the labelled images, which fits the
+        segmenter five times instead of once.
     counting : dict
         Overrides of :class:`scenarios.runners.mango_counting.MangoCountingConfig` (e.g.
         ``{"calibration_passes": 1}``).
@@ -99,6 +103,7 @@ class CountTrainConfig:
     fruit_size_px: float | None = None
     calibrate: bool = True
     seed: int = 1
+    neighbour_candidates: list[int] = field(default_factory=lambda: [1])
     counting: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -252,9 +257,10 @@ def train_from_labels(images: str | Path, labels: str | Path, out: str | Path,
                                fruit_size_px=config.fruit_size_px, skip_bad=skip_bad,
                                progress=progress)
         methods = config.methods()
-        models, counting = train_labelled(data.images, methods, seed=config.seed,
-                                          calibrate=config.calibrate,
-                                          counting=config.counting, progress=progress)
+        models, counting = train_labelled(
+            data.images, methods, seed=config.seed, calibrate=config.calibrate,
+            counting={"neighbour_candidates": config.neighbour_candidates, **config.counting},
+            progress=progress)
         meta = {
             "methods": methods,
             "label_format": source.format, "labels": str(Path(labels)),

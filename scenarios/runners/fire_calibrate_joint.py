@@ -219,16 +219,11 @@ def _map_marks(tasks: list[tuple[FireKind, QuickBlazeParams]], clips: list[Loade
     here.
     """
     global _CLIPS
-    import multiprocessing as mp
+    from scenarios.parallel import fork_imap
 
     _CLIPS = clips
-    jobs = [(stream, p, cell) for stream, p in tasks]
     try:
-        if workers > 1 and "fork" in mp.get_all_start_methods():
-            with mp.get_context("fork").Pool(workers) as pool:
-                yield from pool.imap(_marks_task, jobs)
-        else:
-            yield from map(_marks_task, jobs)
+        yield from fork_imap(_marks_task, [(stream, p, cell) for stream, p in tasks], workers)
     finally:
         _CLIPS = []
 

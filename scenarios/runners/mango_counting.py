@@ -23,6 +23,7 @@ from algorithms.checks import NON_NEGATIVE, POSITIVE, UNIT, validated
 from algorithms.counting.method_a import MethodAParams
 from algorithms.counting.method_b import MethodBParams
 from algorithms.counting.method_c import MethodCParams
+from algorithms.errors import ValidationError
 from algorithms.segmentation.dense import SegmentationParams
 from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
@@ -312,7 +313,10 @@ def calibrate(method: str, images: list, models: dict, config: MangoCountingConf
                 value = type(default)(default * f)
                 if name == "cb_max":
                     value = min(value, 255.0)
-                cand = replace(best, **{name: value})
+                try:
+                    cand = replace(best, **{name: value})
+                except ValidationError:  # a value out of the parameter's range is skipped
+                    continue
                 if cand in scored:
                     continue
                 try:
