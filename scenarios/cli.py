@@ -287,11 +287,12 @@ def _cmd_segment(args: argparse.Namespace) -> int:
     try:
         if args.segment_command == "train":
             r = train_files(args.images, args.masks, args.out, config, force=args.force,
-                            skip_bad=args.skip_bad, progress=progress)
+                            skip_bad=args.skip_bad, progress=progress, labels=args.labels)
             close()
             _warn_skipped(r.skipped, "this line")
             t = r.training
-            print(f"segment train: {r.images} images{_skipped_words(r.skipped)}, "
+            weak = " (weak labels: fruit drawn from boxes/points)" if r.weak_labels else ""
+            print(f"segment train: {r.images} images{_skipped_words(r.skipped)}{weak}, "
                   f"{r.histograms} training histograms, C "
                   f"{t['svm_c']:g}, CRF weight {t['crf_weight']:g}, {r.train_s:.0f} s; model: "
                   f"{r.model}")
@@ -557,8 +558,12 @@ def build_parser() -> argparse.ArgumentParser:
     seg = s.add_subparsers(dest="segment_command", required=True)
     t = seg.add_parser("train", help="train a model on an image + mask folder")
     t.add_argument("--images", required=True, help="folder of images")
-    t.add_argument("--masks", required=True, help="folder of masks (matched by file stem) or a "
-                   "VIA annotation JSON")
+    g = t.add_mutually_exclusive_group(required=True)
+    g.add_argument("--masks", help="folder of masks (matched by file stem) or a VIA annotation "
+                   "JSON/CSV")
+    g.add_argument("--labels", help="fruit labels instead of masks (YOLO, VIA, COCO, VOC, ACFR, "
+                   "points, polygons; see testbed count train): boxes and points are weak "
+                   "labels")
     t.add_argument("--out", required=True, help="model file to write (.npz): absent, or an "
                    "earlier model replaced with --force")
     t.add_argument("--force", action="store_true", help="replace an earlier model at --out")
@@ -570,7 +575,10 @@ def build_parser() -> argparse.ArgumentParser:
                 "each histogram (4.3's best: 2)"),
         _Option("--superpixels", "segmentation.superpixels.method", "quickshift or slic"),
         _Option("--no-crf", "segmentation.use_crf", "no CRF post-processing", const=False),
-        _Option("--max-side", "max_side", "downscale images whose longer side exceeds this")])
+        _Option("--max-side", "max_side", "downscale images whose longer side exceeds this"),
+        _Option("--format", "label_format", "format of --labels (auto: told apart by the "
+                "files)"),
+        _Option("--fruit-size", "fruit_size_px", "fruit length in pixels, for point labels")])
     t.set_defaults(func=_cmd_segment)
     t = seg.add_parser("predict", help="segment images with a trained model")
     t.add_argument("model", help="model file written by segment train")

@@ -26,9 +26,11 @@ from algorithms.segmentation.metrics import score_frames
 from recordings.atomic import write_text_atomic
 from recordings.errors import RecordingFormatError
 from recordings.image_masks import (
+    LabeledImage,
     MaskSource,
     SkippedImage,
     image_files,
+    list_images,
     read_image,
     read_image_masks,
     write_mask_png,
@@ -54,16 +56,32 @@ class SegmentTrainConfig:
         Seed of the dictionary's k-means and the SVM's sampling.
     max_side : int or None
         Downscale images whose longer side exceeds this (and predict at the same size).
+    label_format : str
+        With fruit labels instead of masks (``--labels``): their format
+        (:data:`recordings.fruit_labels.FORMATS`; "auto" tells them apart).
+    fruit_size_px : float or None
+        Fruit length in pixels, to draw point labels as discs (None: the median size of the
+        image's other labels).
     """
 
     segmentation: SegmentationParams = field(default_factory=SegmentationParams)
     seed: int = 0
     max_side: int | None = None
+    label_format: str = "auto"
+    fruit_size_px: float | None = None
 
     def __post_init__(self) -> None:
         if self.max_side is not None and self.max_side < 16:
             raise ConfigError(f"max_side: expected at least 16 pixels or null, got "
                               f"{self.max_side}")
+        from recordings.fruit_labels import FORMATS
+
+        if self.label_format not in FORMATS:
+            raise ConfigError(f"label_format: expected one of {', '.join(FORMATS)}, got "
+                              f"{self.label_format!r}")
+        if self.fruit_size_px is not None and not self.fruit_size_px > 0:
+            raise ConfigError(f"fruit_size_px: expected a positive number or null, got "
+                              f"{self.fruit_size_px}")
 
 
 @dataclass(frozen=True)
@@ -75,6 +93,8 @@ class TrainResult:
     train_s: float
     training: dict[str, Any]
     skipped: list[SkippedImage] = field(default_factory=list)
+    #: True when fruit pixels were drawn from boxes or points (weak labels)
+    weak_labels: bool = False
 
     @property
     def histograms(self) -> int:
@@ -118,22 +138,60 @@ class PredictResult:
         return out
 
 
-def train_files(images: str | Path, masks: str | Path, out: str | Path,
-                config: SegmentTrainConfig | None = None, *, force: bool = False,
-                skip_bad: bool = False, progress: Progress | None = None) -> TrainResult:
-    """Train on an image + mask folder; write the model; return its training summary.
+def _label_masks(images: str | Path, labels: str | Path, config: SegmentTrainConfig,
+                 skipped: list[SkippedImage] | None) -> tuple[list[LabeledImage], bool]:
+    """Masks drawn from fruit labels (:mod:`recordings.fruit_labels`); whether some are weak."""
+    from recordings.fruit_labels import FruitLabelSource
 
-    ``out`` follows :func:`scenarios.outputs.check_output_file`: absent, or an earlier model
-    (replaced only with ``force``); checked before the images are read. A corrupt image or
-    mask stops the training with an error naming it; with ``skip_bad`` it is left out and
-    listed in the result's ``skipped``.
+    source = FruitLabelSource(labels, config.label_format)
+    out, weak = [], False
+    for f in list_images(images):
+        try:
+            rgb = read_image(f, colour=True)
+            lab = source.for_image(f, rgb.shape[:2])
+        except RecordingFormatError as exc:
+            if skipped is None:
+                raise
+            skipped.append(SkippedImage(f, str(exc)))
+            continue
+        size = config.fruit_size_px or lab.median_size_px()
+        if lab.count and not np.isfinite(size) and any(i.kind == "point" for i in lab.instances):
+            raise RecordingFormatError(f"{lab.source}: point labels carry no fruit size; give "
+                                       "fruit_size_px (--fruit-size)")
+        weak = weak or lab.weak
+        out.append(LabeledImage(f.stem, rgb, lab.instance_ids(rgb.shape[:2], 0.5 * size) > 0,
+                                f))
+    return out, weak
+
+
+def train_files(images: str | Path, masks: str | Path | None, out: str | Path,
+                config: SegmentTrainConfig | None = None, *, force: bool = False,
+                skip_bad: bool = False, progress: Progress | None = None,
+                labels: str | Path | None = None) -> TrainResult:
+    """Train on an image + mask folder (or fruit labels); write the model; return its summary.
+
+    ``masks`` is a mask folder or VIA JSON; or, with ``masks`` None, ``labels`` names fruit
+    labels in any format of :mod:`recordings.fruit_labels`: polygons, circles and mask
+    instances are drawn as they are; a box is drawn as its inscribed ellipse and a point as a
+    disc of the fruit size, so a superpixel counts as fruit when most of its pixels fall inside
+    (4.2's majority rule): **weak labels**, said in the result. ``out`` follows
+    :func:`scenarios.outputs.check_output_file`: absent, or an earlier model (replaced only
+    with ``force``); checked before the images are read. A corrupt image or mask stops the
+    training with an error naming it; with ``skip_bad`` it is left out and listed in the
+    result's ``skipped``.
     """
     config = config or SegmentTrainConfig()
-    check_output_file(out, "segment train", force=force, inputs=(images, masks),
+    if (masks is None) == (labels is None):
+        raise ConfigError("segment train: give masks or fruit labels (one of them)")
+    check_output_file(out, "segment train", force=force, inputs=(images, masks, labels),
                       is_own=lambda p: npz_model_format(p) == MODEL_FORMAT)
     skipped: list[SkippedImage] = []
-    data = list(read_image_masks(images, masks, colour_images=True,
-                                 skipped=skipped if skip_bad else None))
+    weak = False
+    if labels is not None:
+        data, weak = _label_masks(images, labels, config, skipped if skip_bad else None)
+    else:
+        data = list(read_image_masks(images, masks, colour_images=True,
+                                     skipped=skipped if skip_bad else None))
     if not data:
         raise RecordingFormatError(f"{images}: no image could be read with its mask "
                                    f"({len(skipped)} skipped)")
@@ -149,7 +207,7 @@ def train_files(images: str | Path, masks: str | Path, out: str | Path,
     seg = DenseSegmenter(config.segmentation).fit(rgbs, ms, seed=config.seed, progress=progress)
     path = seg.save(out)
     return TrainResult(Path(path), len(rgbs), time.perf_counter() - t0, dict(seg.training),
-                       skipped)
+                       skipped, weak)
 
 
 def _fit_size(rgb: np.ndarray, max_side: int | None) -> np.ndarray:

@@ -87,3 +87,34 @@ def test_skip_bad_in_training_and_prediction(folders, capsys):
     s = json.loads((out / "summary.json").read_text())
     assert len(s["images"]) == 2 and [r["image"] for r in s["skipped"]] == [
         str(folders / "test" / "t9.jpg")]
+
+
+def _boxes_from_masks(masks_dir, out_dir):
+    """YOLO boxes around each mask component (one box per fruit)."""
+    out_dir.mkdir()
+    for p in sorted(masks_dir.glob("*.png")):
+        m = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 0
+        h, w = m.shape
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(m.astype("uint8"))
+        lines = [f"0 {(x + bw / 2) / w:.5f} {(y + bh / 2) / h:.5f} {bw / w:.5f} {bh / h:.5f}"
+                 for x, y, bw, bh, _ in stats[1:]]
+        (out_dir / f"{p.stem}.txt").write_text("\n".join(lines) + "\n")
+
+
+def test_train_on_box_labels_is_weak_and_still_segments(folders, capsys):
+    """Boxes instead of masks: drawn as inscribed ellipses (weak labels, said on the console);
+    the model still separates the textured fruit (the same bar as with masks, 0.8)."""
+    _boxes_from_masks(folders / "train_m", folders / "train_yolo")
+    model = folders / "model_boxes.npz"
+    assert main(["segment", "train", "--images", str(folders / "train"), "--labels",
+                 str(folders / "train_yolo"), "--out", str(model), "--neighbours", "0"]) == 0
+    assert "weak labels" in capsys.readouterr().out
+    out = folders / "pred_boxes"
+    assert main(["segment", "predict", str(model), str(folders / "test"), "--out", str(out),
+                 "--masks", str(folders / "test_m")]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scores"]["pixel_accuracy"] > 0.8
+    with pytest.raises(SystemExit):
+        main(["segment", "train", "--images", str(folders / "train"), "--labels",
+              str(folders / "train_yolo"), "--masks", str(folders / "train_m"), "--out",
+              str(folders / "m2.npz")])
