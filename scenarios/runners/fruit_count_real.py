@@ -163,8 +163,13 @@ def _scale_rule(images: list, labels: list) -> float:
     return float(np.median(r)) if r else float("nan")
 
 
-# data the forked workers read (set before the fork)
+# data the workers read (:func:`_set_data`, called in each worker before its first job)
 _DATA: dict[str, Any] = {}
+
+
+def _set_data(data: dict[str, Any]) -> None:
+    global _DATA
+    _DATA = data
 
 
 def _train_job(job: tuple[str, int, str]) -> dict:
@@ -220,7 +225,7 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
     from scenarios import repo_path
     from scenarios.commands.count import _default_models, models_config
     from scenarios.commands.count_train import labelled_images
-    from scenarios.parallel import fork_imap
+    from scenarios.parallel import spawn_imap
     from sim.mango import image_set
 
     t0 = time.perf_counter()
@@ -262,13 +267,13 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
                 for m, r in rows.items():
                     results.setdefault((name, "sim"), {}).setdefault(m, []).extend(r)
 
-    global _DATA
-    _DATA = {"sets": sets, "config": config, "sim_calibration": sim_cal, "seed": ctx.seed}
+    shared = {"sets": sets, "config": config, "sim_calibration": sim_cal, "seed": ctx.seed}
     jobs = [(name, fold, regime) for name, d in sets.items() for fold in range(d["spec"].folds)
             for regime in config.regimes if regime != "sim"]
     t0 = time.perf_counter()
     try:
-        for i, r in enumerate(fork_imap(_train_job, jobs, config.workers)):
+        for i, r in enumerate(spawn_imap(_train_job, jobs, config.workers, shared=shared,
+                                         setter=f"{__name__}:_set_data")):
             name, fold, regime = r["job"]
             for m, rows in r["rows"].items():
                 results.setdefault((name, regime), {}).setdefault(m, []).extend(rows)
@@ -276,7 +281,7 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
             folds_info[name][fold].setdefault("thresholds", {})[regime] = r["thresholds"]
             ctx.progress(i + 1, len(jobs), "training folds")
     finally:
-        _DATA = {}
+        _set_data({})
     ctx.timings["train_and_score_s"] = time.perf_counter() - t0
 
     metrics: dict[str, Any] = {"sets": {}, "folds": folds_info}
