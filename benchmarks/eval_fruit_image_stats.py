@@ -6,7 +6,7 @@ For every labelled real set of ``../shared/data/fruit`` (MANIFEST.md: ACFR apple
 labels, ACFR mangoes with polygons, the MangoYOLO night tile with YOLO boxes, the MangoNet day
 trees with masks, the conveyor pineapples with VIA polygons) and for the simulated night
 canopies of chapter 5 (:func:`sim.mango.image_set`, calibration set, seed 1), each image's
-statistics (:func:`scenarios.evaluation.image_stats.image_statistics`: fruit and background
+statistics (:func:`algorithms.image_stats.image_statistics`: fruit and background
 colour in YCbCr and CIELAB, fruit length, sharpness and noise at a common fruit scale,
 exposure, JPEG quality) and per set their median and 5th-95th percentile range. The table is
 the measured range a randomised world has to span; where the simulated range does not overlap a
@@ -22,9 +22,9 @@ from pathlib import Path
 
 from _report import SHARED_DATA, emit, machine  # noqa: E402  (benchmarks/ helper)
 
+from algorithms.image_stats import STAT_KEYS, image_statistics, summarise_statistics
 from recordings.fruit_labels import FruitLabelSource
-from recordings.image_masks import list_images, read_image
-from scenarios.evaluation.image_stats import STAT_KEYS, image_statistics, summarise_statistics
+from recordings.image_masks import jpeg_quality, list_images, read_image
 
 #: (name, images folder, labels, format) under the shared fruit folder
 REAL_SETS = (
@@ -49,7 +49,7 @@ def real_rows(data: Path, images: str, labels: str, fmt: str, limit: int | None
         rgb = read_image(f, colour=True)
         lab = src.for_image(f, rgb.shape[:2])
         rows.append(image_statistics(rgb, lab.instance_ids(rgb.shape[:2]) > 0,
-                                     lab.median_size_px(), f))
+                                     lab.median_size_px(), jpeg_quality(f)))
     return rows
 
 

@@ -14,6 +14,7 @@ Masks must have the image's size; an image without a mask is an error naming it.
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -27,7 +28,8 @@ from recordings.errors import RecordingFormatError
 from recordings.text import read_text_file
 
 __all__ = ["IMAGE_SUFFIXES", "LabeledImage", "MaskSource", "SkippedImage", "image_files",
-           "list_images", "read_image", "read_image_masks", "read_mask_for", "via_regions",
+           "jpeg_quality", "list_images", "read_image", "read_image_masks", "read_mask_for",
+           "via_regions",
            "write_mask_png"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -342,6 +344,44 @@ def read_mask_for(masks: str | os.PathLike[str], stem: str, shape: tuple[int, in
         raise RecordingFormatError(f"{folder}: no such mask folder")
     path = _mask_file(folder, stem)
     return None if path is None else _read_mask(path, shape, color)
+
+
+def jpeg_quality(path: str | Path) -> float:
+    """The IJG quality (1-100) a JPEG's luminance quantisation table was scaled from.
+
+    The table is compared with the standard table of Annex K scaled by each quality the way
+    libjpeg scales it; the quality whose table is nearest (least squares) is returned. NaN for a
+    file that is not a JPEG or has no luminance table.
+    """
+    from PIL import Image
+
+    try:
+        with Image.open(path) as im:
+            q = getattr(im, "quantization", None)
+    except OSError:
+        return float("nan")
+    if not q or 0 not in q:
+        return float("nan")
+    table = np.asarray(q[0], float)
+    if table.size != 64:
+        return float("nan")
+    best, best_err = float("nan"), math.inf
+    for quality in range(1, 101):
+        s = 5000 / quality if quality < 50 else 200 - 2 * quality
+        ref = np.clip(np.floor((_ANNEX_K_LUMA * s + 50) / 100), 1, 255)
+        # PIL lists the table in zig-zag order; compare sorted values, which the order does not
+        # change
+        err = float(np.sum((np.sort(ref) - np.sort(table)) ** 2))
+        if err < best_err:
+            best, best_err = float(quality), err
+    return best
+
+
+_ANNEX_K_LUMA = np.array([
+    16, 11, 10, 16, 24, 40, 51, 61, 12, 12, 14, 19, 26, 58, 60, 55,
+    14, 13, 16, 24, 40, 57, 69, 56, 14, 17, 22, 29, 51, 87, 80, 62,
+    18, 22, 37, 56, 68, 109, 103, 77, 24, 35, 55, 64, 81, 104, 113, 92,
+    49, 64, 78, 87, 103, 121, 120, 101, 72, 92, 95, 98, 112, 100, 103, 99], float)
 
 
 def write_mask_png(path: str | os.PathLike[str], mask: NDArray) -> Path:

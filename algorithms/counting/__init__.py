@@ -24,8 +24,8 @@ from numpy.typing import NDArray
 from algorithms.checks import check_rgb
 from algorithms.errors import ValidationError
 
-__all__ = ["NATIVE_FRUIT_PX", "NATIVE_WIDTH_PX", "CountResult", "FruitDetection", "check_mask", "check_rgb",
-           "check_scale", "scale_for"]
+__all__ = ["NATIVE_FRUIT_PX", "NATIVE_WIDTH_PX", "CountResult", "FruitDetection", "check_mask",
+           "check_rgb", "check_scale", "scale_for"]
 
 #: width of the Canon 50D images of chapter 5 (4752 x 3168, 5.2.1)
 NATIVE_WIDTH_PX = 4752

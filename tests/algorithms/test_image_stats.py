@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from scenarios.evaluation.image_stats import image_statistics, jpeg_quality, noise_sigma
+from algorithms.image_stats import image_statistics, noise_sigma
+from recordings.image_masks import jpeg_quality
 
 
 def test_noise_sigma_recovers_added_gaussian_noise_on_a_smooth_image():

@@ -4,9 +4,9 @@
 randomisation must cover: the colour of fruit and background in chapter 5's YCbCr (the methods'
 thresholds are on Y, Cb and Cr) and chapter 4's CIELAB, the fruit length in pixels, sharpness
 and noise at a common fruit scale, exposure (luma percentiles, clipped and black pixels) and,
-for a JPEG file, the encoder's quality. :func:`summarise_statistics` gives the median and the
-5th-95th percentile range of each over a set: the measured ranges a randomised world is drawn
-from.
+for a JPEG file, the encoder's quality (read by :func:`recordings.image_masks.jpeg_quality`).
+:func:`summarise_statistics` gives the median and the 5th-95th percentile range of each over a
+set: the measured ranges a randomised world is drawn from.
 
 Sharpness is the variance of the Laplacian of the luma after resizing the image so that the
 median fruit is :data:`FRUIT_SCALE_PX` long, so that a sim image and a real one of different
@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["FRUIT_SCALE_PX", "STAT_KEYS", "image_statistics", "jpeg_quality", "noise_sigma",
+__all__ = ["FRUIT_SCALE_PX", "STAT_KEYS", "image_statistics", "noise_sigma", "sharpness",
            "summarise_statistics"]
 
 #: fruit length the sharpness is measured at (pixels)
@@ -55,46 +54,23 @@ def noise_sigma(gray: NDArray) -> float:
     return float(math.sqrt(math.pi / 2) * np.abs(r).sum() / (6 * (w - 2) * (h - 2)))
 
 
-def jpeg_quality(path: str | Path) -> float:
-    """The IJG quality (1-100) a JPEG's luminance quantisation table was scaled from.
+def sharpness(gray: NDArray, fruit_px: float) -> float:
+    """Variance of the Laplacian of ``gray`` at the common fruit scale.
 
-    The table is compared with the standard table of Annex K scaled by each quality the way
-    libjpeg scales it; the quality whose table is nearest (least squares) is returned. NaN for a
-    file that is not a JPEG or has no luminance table.
+    The image is resized so that a ``fruit_px``-long fruit is :data:`FRUIT_SCALE_PX` long (NaN
+    ``fruit_px``: measured at the image's own scale).
     """
-    from PIL import Image
-
-    try:
-        with Image.open(path) as im:
-            q = getattr(im, "quantization", None)
-    except OSError:
-        return float("nan")
-    if not q or 0 not in q:
-        return float("nan")
-    table = np.asarray(q[0], float)
-    if table.size != 64:
-        return float("nan")
-    best, best_err = float("nan"), math.inf
-    for quality in range(1, 101):
-        s = 5000 / quality if quality < 50 else 200 - 2 * quality
-        ref = np.clip(np.floor((_ANNEX_K_LUMA * s + 50) / 100), 1, 255)
-        # PIL lists the table in zig-zag order; compare sorted values, which the order does not
-        # change
-        err = float(np.sum((np.sort(ref) - np.sort(table)) ** 2))
-        if err < best_err:
-            best, best_err = float(quality), err
-    return best
-
-
-_ANNEX_K_LUMA = np.array([
-    16, 11, 10, 16, 24, 40, 51, 61, 12, 12, 14, 19, 26, 58, 60, 55,
-    14, 13, 16, 24, 40, 57, 69, 56, 14, 17, 22, 29, 51, 87, 80, 62,
-    18, 22, 37, 56, 68, 109, 103, 77, 24, 35, 55, 64, 81, 104, 113, 92,
-    49, 64, 78, 87, 103, 121, 120, 101, 72, 92, 95, 98, 112, 100, 103, 99], float)
+    s = FRUIT_SCALE_PX / fruit_px if np.isfinite(fruit_px) and fruit_px > 0 else 1.0
+    g = np.asarray(gray, np.float32)
+    if s != 1.0:
+        g = np.asarray(cv2.resize(g, (max(8, round(g.shape[1] * s)),
+                                      max(8, round(g.shape[0] * s))),
+                                  interpolation=cv2.INTER_AREA), np.float32)
+    return float(cv2.Laplacian(g, cv2.CV_32F).var())
 
 
 def image_statistics(rgb: NDArray[np.uint8], fruit: NDArray[np.bool_], fruit_px: float,
-                     path: str | Path | None = None) -> dict[str, float]:
+                     jpeg_quality: float = math.nan) -> dict[str, float]:
     """The statistics of one image (module docstring); NaN where undefined.
 
     Parameters
@@ -104,8 +80,9 @@ def image_statistics(rgb: NDArray[np.uint8], fruit: NDArray[np.bool_], fruit_px:
         Fruit pixels (labels drawn, or the simulator's truth).
     fruit_px : float
         Median fruit length in pixels (NaN: sharpness at the image's own scale).
-    path : path, optional
-        The image file, for the JPEG quality.
+    jpeg_quality : float
+        The file's JPEG quality (:func:`recordings.image_masks.jpeg_quality`), passed through;
+        NaN for an image that was never a JPEG.
     """
     ycc = cv2.cvtColor(rgb, cv2.COLOR_RGB2YCrCb).astype(np.float64)  # Y, Cr, Cb
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float64)
@@ -123,18 +100,13 @@ def image_statistics(rgb: NDArray[np.uint8], fruit: NDArray[np.bool_], fruit_px:
     out["fruit_b"] = float(lab[..., 2][fruit].mean() - 128) if have else math.nan
     out["fruit_px"] = float(fruit_px)
     out["fruit_fraction"] = float(fruit.mean())
-    s = FRUIT_SCALE_PX / fruit_px if np.isfinite(fruit_px) and fruit_px > 0 else 1.0
-    g = y.astype(np.float32)
-    if s != 1.0:
-        g = cv2.resize(g, (max(8, round(g.shape[1] * s)), max(8, round(g.shape[0] * s))),
-                       interpolation=cv2.INTER_AREA)
-    out["sharpness"] = float(cv2.Laplacian(g, cv2.CV_32F).var())
+    out["sharpness"] = sharpness(y, fruit_px)
     out["noise_sigma"] = noise_sigma(y)
     p1, p50, p99 = np.percentile(y, [1, 50, 99])
     out["luma_p1"], out["luma_p50"], out["luma_p99"] = float(p1), float(p50), float(p99)
     out["clipped_fraction"] = float((rgb >= 250).any(axis=2).mean())
     out["black_fraction"] = float((y < 10).mean())
-    out["jpeg_quality"] = jpeg_quality(path) if path is not None else math.nan
+    out["jpeg_quality"] = float(jpeg_quality)
     return out
 
 
