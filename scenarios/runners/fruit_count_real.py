@@ -9,13 +9,19 @@ images, which none of them saw:
 ``sim``
     the testbed's default models: trained and calibrated on the synthetic calibration canopies
     only (:func:`scenarios.commands.count._default_models`);
+``sim-dr``
+    trained and tuned on the synthetic calibration canopies randomised over the statistics of
+    the other folds' real images (:mod:`sim.fruit_domain`: exposure, lamp and fruit chroma,
+    sharpness, noise, JPEG quality, each over the 5th-95th percentiles measured by
+    :func:`algorithms.image_stats.image_statistics`; the fruit chroma reads the labels): domain
+    randomisation with measured ranges, no real pixel trained on;
 ``real``
     trained and tuned on the other folds' labelled images (:func:`scenarios.commands.count_train
     .train_labelled`, as ``testbed count train`` does);
 ``both``
     trained and tuned on the synthetic calibration canopies and the other folds together.
 
-The three regimes side by side are the sim-to-real gap of chapter 5's methods. Every regime
+The regimes side by side are the sim-to-real gap of chapter 5's methods. Every regime
 sizes a real image with the scale rule of the training folds' labels (their median fruit length
 against :data:`algorithms.counting.NATIVE_FRUIT_PX`); a set with ``folds: 0`` is scored by the
 ``sim`` regime only, sized by its own labels (the fruit lengths, nothing else). Detections are
@@ -40,7 +46,7 @@ from scenarios.runner import RunContext, RunOutcome, save_figure
 
 __all__ = ["FruitCountRealConfig", "RealCountSet", "count_error", "run"]
 
-REGIMES = ("sim", "real", "both")
+REGIMES = ("sim", "sim-dr", "real", "both")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -92,15 +98,15 @@ class FruitCountRealConfig:
     Attributes
     ----------
     sets : list of RealCountSet
-    regimes : list of {"sim", "real", "both"}
+    regimes : list of {"sim", "sim-dr", "real", "both"}
     methods : list of {"A", "B", "C", "D"}
     neighbour_candidates : list of int
         Method C's N for the ``real`` and ``both`` models (5.2.4: 1).
     calibration_passes : int
         Passes of the threshold tuning (:func:`scenarios.runners.mango_counting.calibrate`).
     sim_calibration_images : int or None
-        Synthetic calibration canopies joined to the real ones by ``both`` (None: the set's
-        default, 20; rendered at seed 1 as the default models' set).
+        Synthetic calibration canopies of ``sim-dr`` and ``both`` (None: the set's default,
+        20; rendered at seed 1 as the default models' set).
     sim_validation_set : str
         Simulated set (Table 5.1's names) scored by the ``sim`` models beside the real figures.
     sim_validation_images : int
@@ -183,8 +189,20 @@ def _train_job(job: tuple[str, int, str]) -> dict:
     labs = [lab for lab, f in zip(d["labels"], d["fold"]) if f != fold]
     k = _scale_rule(train, labs)
     train = _with_scale(train, k)
+    ranges = None
     if regime == "both":
         train = list(_DATA["sim_calibration"]) + train
+    elif regime == "sim-dr":
+        from algorithms.image_stats import image_statistics, summarise_statistics
+        from sim.fruit_domain import ImageDomainRanges, randomise_images
+
+        stats = summarise_statistics(
+            image_statistics(im.rgb, im.fruit_ids > 0, lab.median_size_px(), q)
+            for im, lab, q in zip(train, labs, [d["jpeg"][i] for i, f in enumerate(d["fold"])
+                                                if f != fold]))
+        ranges = ImageDomainRanges.from_statistics(stats)
+        train = randomise_images(list(_DATA["sim_calibration"]), ranges,
+                                 _DATA["seed"] * 1000 + fold)
     t0 = time.perf_counter()
     models, counting = train_labelled(
         train, config.methods, seed=_DATA["seed"] + fold,
@@ -193,6 +211,7 @@ def _train_job(job: tuple[str, int, str]) -> dict:
     train_s = time.perf_counter() - t0
     test = _with_scale([im for im, f in zip(d["images"], d["fold"]) if f == fold], k)
     return {"job": job, "scale_per_width": k, "train_s": train_s,
+            "ranges": None if ranges is None else asdict(ranges),
             "rows": _score(test, models, counting, config.methods),
             "thresholds": {"A": asdict(counting.method_a), "B": asdict(counting.method_b),
                            "C": asdict(models["method_c_params"]) if "method_c_params" in models
@@ -221,7 +240,7 @@ def _stats(rows: list[dict]) -> dict[str, Any]:
 def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
     """Read the sets, train every regime on every fold, score, tabulate."""
     from recordings.fruit_labels import FruitLabelSource
-    from recordings.image_masks import list_images
+    from recordings.image_masks import jpeg_quality, list_images
     from scenarios import repo_path
     from scenarios.commands.count import _default_models, models_config
     from scenarios.commands.count_train import labelled_images
@@ -235,6 +254,7 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
         files = list_images(repo_path(s.images))
         data = labelled_images(files, src, scale=1.0)  # sizes come per fold (_scale_rule)
         sets[s.name] = {"images": data.images, "labels": data.labels,
+                        "jpeg": [jpeg_quality(f) for f in files],
                         "fold": _fold_of(len(files), s.folds), "spec": s,
                         "format": src.format, "weak": data.weak}
     ctx.timings["read_s"] = time.perf_counter() - t0
@@ -243,7 +263,7 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
     ctx.timings["default_models_s"] = time.perf_counter() - t0
     sim_counting = models_config(sim_models) if sim_models else None
     sim_cal = image_set("calibration", 1, config.sim_calibration_images) \
-        if "both" in config.regimes else []
+        if {"both", "sim-dr"} & set(config.regimes) else []
 
     results: dict[tuple[str, str], dict[str, list]] = {}
     folds_info: dict[str, list[dict]] = {}
@@ -279,6 +299,8 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
                 results.setdefault((name, regime), {}).setdefault(m, []).extend(rows)
             folds_info[name][fold].setdefault("train_s", {})[regime] = round(r["train_s"], 1)
             folds_info[name][fold].setdefault("thresholds", {})[regime] = r["thresholds"]
+            if r["ranges"] is not None:
+                folds_info[name][fold]["randomisation_ranges"] = r["ranges"]
             ctx.progress(i + 1, len(jobs), "training folds")
     finally:
         _set_data({})
@@ -305,10 +327,10 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
                       passed=all(g["ok"] for g in goals.values()) if goals else None)
 
 
-def _best(metrics: dict, fruit: str, regime: str) -> tuple[float, str] | None:
-    errs = [(st["count_error"], f"{name}.{m}")
+def _best(metrics: dict, fruit: str, regimes: tuple[str, ...]) -> tuple[float, str] | None:
+    errs = [(st["count_error"], f"{name}.{regime}.{m}")
             for name, s in metrics["sets"].items() if s["fruit"] == fruit
-            for m, st in s["regimes"].get(regime, {}).items()]
+            for regime in regimes for m, st in s["regimes"].get(regime, {}).items()]
     errs = [e for e in errs if e[0] == e[0]]
     return min(errs) if errs else None
 
@@ -316,10 +338,11 @@ def _best(metrics: dict, fruit: str, regime: str) -> tuple[float, str] | None:
 def _goals(metrics: dict, config: FruitCountRealConfig) -> dict[str, dict]:
     """Each goal with the best method's figure (the issue asks for one method to reach it)."""
     out = {}
-    for key, fruit, regime, bar in (("mango_sim_only", "mango", "sim", config.goal_sim_error),
-                                    ("mango_with_real", "mango", "both", config.goal_both_error),
-                                    ("apple_real", "apple", "real", config.goal_apple_error)):
-        best = _best(metrics, fruit, regime)
+    for key, fruit, regimes, bar in (
+            ("mango_sim_only", "mango", ("sim", "sim-dr"), config.goal_sim_error),
+            ("mango_with_real", "mango", ("both",), config.goal_both_error),
+            ("apple_real", "apple", ("real",), config.goal_apple_error)):
+        best = _best(metrics, fruit, regimes)
         if best is not None:
             out[key] = {"bar": bar, "best": best[0], "by": best[1], "ok": bool(best[0] <= bar)}
     return out
@@ -333,9 +356,11 @@ def _report(metrics: dict, config: FruitCountRealConfig) -> str:
     lines = ["## Counting on real labelled images", "",
              "Scored images are never among the images a model was trained or tuned on "
              "(k-fold by file name; the folds are listed in `metrics.json` under `folds`). "
-             "`sim`: default models from the synthetic calibration canopies only; `real`: "
-             "trained and tuned on the other folds; `both`: synthetic canopies and the other "
-             "folds together. Count error: mean over images of |machine - manual| / manual.",
+             "`sim`: default models from the synthetic calibration canopies only; `sim-dr`: "
+             "the same canopies randomised over the other folds' measured image statistics "
+             "(no real pixel trained on); `real`: trained and tuned on the other folds; `both`: "
+             "synthetic canopies and the other folds together. Count error: mean over images "
+             "of |machine - manual| / manual.",
              ""]
     for name, s in metrics["sets"].items():
         lines += [f"### {name} ({s['fruit']}, {s['images']} images, {s['labelled_fruit']} "
