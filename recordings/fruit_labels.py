@@ -441,15 +441,21 @@ def _coco(path: Path, labels: set[str] | None) -> dict[str, list[FruitInstance]]
     out: dict[str, list[FruitInstance]] = {n: [] for n in names.values()}
     for i, a in enumerate(anns):
         where = f"{path}: annotation {i}"
-        if not isinstance(a, dict) or a.get("image_id") not in names:
+        image_id = a.get("image_id") if isinstance(a, dict) else None
+        if not isinstance(image_id, int | str) or image_id not in names:
             raise RecordingFormatError(f"{where}: image_id names no image of 'images'")
-        label = cats.get(a.get("category_id"), str(a.get("category_id", "")))
-        if labels is not None and label not in labels and \
-                str(a.get("category_id")) not in labels:
+        cat = a.get("category_id", "")
+        if not isinstance(cat, int | str):
+            raise RecordingFormatError(f"{where}: category_id: expected a number or name, got "
+                                       f"{cat!r}")
+        label = cats.get(cat, str(cat))
+        if labels is not None and label not in labels and str(cat) not in labels:
             continue
         seg = a.get("segmentation")
-        if isinstance(seg, list) and seg and isinstance(seg[0], list) and len(seg[0]) >= 6:
-            poly = max(seg, key=len)
+        polys = [p for p in seg if isinstance(p, list) and len(p) >= 6] \
+            if isinstance(seg, list) else []
+        if polys:
+            poly = max(polys, key=len)
             inst = _polygon(poly[0::2], poly[1::2], where, label)
         else:
             bb = a.get("bbox")
@@ -458,7 +464,7 @@ def _coco(path: Path, labels: set[str] | None) -> dict[str, list[FruitInstance]]
                                            "polygon 'segmentation'")
             x, y, w, h = (_num(v, where, "bbox") for v in bb)
             inst = _box(x, y, x + w, y + h, where, label)
-        out[names[a["image_id"]]].append(inst)
+        out[names[image_id]].append(inst)
     return out
 
 

@@ -1,7 +1,8 @@
 """Every reader, fuzzed: any bytes in, either a typed record or a ``TestbedError`` out.
 
 Property-based tests (hypothesis) for the readers of ``recordings/`` (TUM folders and their text
-files, navdata CSV, MAVLink logs, pursuit truth, time stamps, images, masks and VIA JSON), the
+files, navdata CSV, MAVLink logs, pursuit truth, time stamps, images, masks, VIA JSON and fruit
+label files in every format), the
 OTB ground truth, counting model folders and sweep results of ``scenarios``, the model files,
 and the YAML configuration
 layer (scenario, sweep and parameter files). Two strategies feed each: raw bytes, and text
@@ -226,6 +227,39 @@ def test_via_json(data):
         _png(d / "img" / "a.png", (12, 10, 3))
         (d / "via.json").write_bytes(data)
         _typed_or_testbed_error(lambda: list(read_image_masks(d / "img", d / "via.json")))
+
+
+#: tokens of the fruit label formats (YOLO, ACFR, points, VOC, VIA CSV, COCO and polygon JSON)
+_LABEL_TOKENS = st.one_of(_TOKENS, st.sampled_from([
+    "#item,c-x,c-y,radius,label", "#item,x,y,dx,dy,label", "x,y", "image,x,y", "a.png",
+    "0 0.5 0.5 0.1 0.1", "0,10,10,5,1", "<annotation>", "<object><name>f</name><bndbox>",
+    "<xmin>1</xmin><ymin>1</ymin><xmax>5</xmax><ymax>5</ymax>", "</bndbox></object>",
+    "filename,file_size,file_attributes,region_count,region_id,region_shape_attributes,"
+    "region_attributes", '"{""name"":""circle"",""cx"":3,""cy"":3,""r"":2}"']))
+
+
+@SETTINGS
+@given(data=st.one_of(st.binary(max_size=300), _text(_LABEL_TOKENS), _json_values().map(
+    lambda v: json.dumps(v).encode()), _json_values().map(lambda v: json.dumps({
+        "images": [{"id": 1, "file_name": "a.png"}], "annotations": [
+            {"image_id": v, "category_id": v, "bbox": v, "segmentation": v}, v]}).encode())),
+    kind=st.sampled_from(["a.txt", "a.csv", "a.xml", "a.json", "labels.json", "labels.csv",
+                          "a_mask.png"]))
+def test_fruit_label_files(data, kind):
+    from recordings.fruit_labels import FruitLabelSource
+
+    with _folder() as d:
+        _png(d / "img" / "a.png", (12, 10, 3))
+        per_image = not kind.startswith("labels")
+        target = d / "lab" / kind if per_image else d / kind
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
+
+        def read() -> object:
+            src = FruitLabelSource(d / "lab" if per_image else target)
+            lab = src.for_image(d / "img" / "a.png", (12, 10))
+            return lab.instance_ids((12, 10))
+        _typed_or_testbed_error(read)
 
 
 # --- scenarios: OTB ground truth, YOLO labels, model files, YAML --------------------------------
