@@ -66,6 +66,8 @@ RUNNERS: dict[str, RunnerEntry] = {
                                         Family.FIRE),
     "field_segmentation": RunnerEntry("scenarios.runners.field_segmentation:run",
                                       Family.SEGMENTATION),
+    "fruit_segment_real": RunnerEntry("scenarios.runners.fruit_segment_real:run",
+                                      Family.SEGMENTATION),
     "field_mock": RunnerEntry("scenarios.runners.field_mock:run", Family.RECONSTRUCTION),
     "ellipsoid_robustness": RunnerEntry("scenarios.runners.ellipsoid_robustness:run",
                                         Family.RECONSTRUCTION),

@@ -1,0 +1,275 @@
+"""``fruit-segment-real``: chapter 4's dense segmentation on real labelled images, k-fold.
+
+Each labelled real set (default: the shared conveyor pineapples with their VIA polygons, the
+ACFR apples with their per-pixel label images, the MangoNet day trees with their masks;
+``../shared/data/fruit/MANIFEST.md``) is split into ``folds`` interleaved folds by file name
+(image ``i`` of the sorted list is in fold ``i mod k``: fixed, so that every run scores the same
+images). For each fold the segmenter (:class:`algorithms.segmentation.dense.DenseSegmenter`,
+4.2 with the configured parameters) and the chapter's colour baseline (Fig. 4.1's CIELAB
+back-projection) are trained on the other folds and predict the fold's images, which neither
+saw. Images whose longer side exceeds ``max_side`` are downscaled first (and their masks with
+them), as ``testbed segment train --max-side`` does.
+
+The figures are Table 4.1's: pixel accuracy, hit rate (a fruit is hit when most of its pixels
+are predicted fruit), miss rate and false-alarm rate (predicted fruit pixels outside the truth,
+per frame), with the seconds per frame of each method; the report lists which images trained
+and which scored. The simulated figure beside them is Table 4.1 of ``field-mature-rows``
+(``docs/results/segmentation.md``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from algorithms.checks import NON_NEGATIVE_INT, POSITIVE_INT, validated
+from algorithms.segmentation.dense import SegmentationParams
+from scenarios.config import ConfigError
+from scenarios.runner import RunContext, RunOutcome
+
+__all__ = ["FruitSegmentRealConfig", "RealSegmentSet", "run"]
+
+
+@dataclass(frozen=True, kw_only=True)
+@validated(folds=POSITIVE_INT)
+class RealSegmentSet:
+    """One labelled real image set.
+
+    Attributes
+    ----------
+    name : str
+    images, masks : str
+        Image folder and mask folder or VIA file (:mod:`recordings.image_masks`), relative to
+        the repository root unless absolute.
+    mask_color : list of int or None
+        RGB of the fruit in colour-coded label images (ACFR: 128, 0, 0).
+    folds : int
+        k of the k-fold split (>= 2).
+    fruit : str
+    """
+
+    name: str
+    images: str
+    masks: str
+    mask_color: list[int] | None = None
+    folds: int = 3
+    fruit: str = "pineapple"
+
+    def __post_init__(self) -> None:
+        if self.folds < 2:
+            raise ConfigError(f"sets.{self.name}.folds: expected >= 2, got {self.folds}")
+
+
+def _shared_sets() -> list[RealSegmentSet]:
+    root = "../shared/data/fruit"
+    pine = f"{root}/pineapple_conveyor_measure-pineapple/train"
+    return [RealSegmentSet(name="pineapple_conveyor", images=pine,
+                           masks=f"{pine}/via_export_PineTrain112images_200928.json", folds=3),
+            RealSegmentSet(name="acfr_apples", images=f"{root}/apple_acfr_seg/images",
+                           masks=f"{root}/apple_acfr_seg/segmentations",
+                           mask_color=[128, 0, 0], folds=3, fruit="apple"),
+            RealSegmentSet(name="mangonet_day", images=f"{root}/mango_day_mangonet/images",
+                           masks=f"{root}/mango_day_mangonet/masks", folds=2, fruit="mango")]
+
+
+def _segmentation() -> SegmentationParams:
+    return SegmentationParams()
+
+
+@dataclass(frozen=True, kw_only=True)
+@validated(max_side=POSITIVE_INT, workers=POSITIVE_INT, max_images=NON_NEGATIVE_INT)
+class FruitSegmentRealConfig:
+    """Configuration of ``fruit-segment-real``.
+
+    Attributes
+    ----------
+    sets : list of RealSegmentSet
+    segmentation : SegmentationParams
+        4.2's method with its defaults (quick-shift, N = 2, CRF).
+    max_side : int
+        Longer side the images are downscaled to (720: the chapter's 720 x 480 frames).
+    max_images : int
+        Images per set at most (the first in name order; 0: all).
+    baseline : bool
+        Score the colour back-projection baseline too.
+    workers : int
+        Folds trained in parallel (spawned processes).
+    goal_accuracy, goal_false_alarm : float
+        The issue's goals on real pineapples: pixel accuracy >= 97.66 % (the chapter's) and
+        false alarms <= 1 %.
+    """
+
+    sets: list[RealSegmentSet] = field(default_factory=_shared_sets)
+    segmentation: SegmentationParams = field(default_factory=_segmentation)
+    max_side: int = 720
+    max_images: int = 0
+    baseline: bool = True
+    workers: int = 2
+    goal_accuracy: float = 0.9766
+    goal_false_alarm: float = 0.01
+
+    def __post_init__(self) -> None:
+        names = [s.name for s in self.sets]
+        if len(set(names)) != len(names) or not names:
+            raise ConfigError(f"sets: expected distinct names, got {names}")
+
+
+# data the workers read (:func:`_set_data`, called in each worker before its first job)
+_DATA: dict[str, Any] = {}
+
+
+def _set_data(data: dict[str, Any]) -> None:
+    global _DATA
+    _DATA = data
+
+
+def _fold_job(job: tuple[str, int]) -> dict:
+    """Train on the other folds of one set, predict the fold."""
+    from algorithms.segmentation.baselines import ColorBackprojection
+    from algorithms.segmentation.dense import DenseSegmenter
+
+    name, fold = job
+    d = _DATA["sets"][name]
+    config: FruitSegmentRealConfig = _DATA["config"]
+    k = d["spec"].folds
+    train = [i for i in range(len(d["rgb"])) if i % k != fold]
+    test = [i for i in range(len(d["rgb"])) if i % k == fold]
+    t0 = time.perf_counter()
+    seg = DenseSegmenter(config.segmentation).fit([d["rgb"][i] for i in train],
+                                                  [d["mask"][i] for i in train],
+                                                  seed=_DATA["seed"] + fold)
+    out: dict[str, Any] = {"job": job, "train_s": time.perf_counter() - t0, "pred": {},
+                           "seconds": {}}
+    methods: dict[str, Any] = {"dense": lambda rgb: seg.predict(rgb).mask}
+    if config.baseline:
+        col = ColorBackprojection().fit([d["rgb"][i] for i in train],
+                                        [d["mask"][i] for i in train])
+        methods["colour"] = col.predict
+    for m, predict in methods.items():
+        preds, times = [], []
+        for i in test:
+            t1 = time.perf_counter()
+            preds.append(np.asarray(predict(d["rgb"][i]), bool))
+            times.append(time.perf_counter() - t1)
+        out["pred"][m] = preds
+        out["seconds"][m] = times
+    out["test"] = test
+    return out
+
+
+def _load(spec: RealSegmentSet, config: FruitSegmentRealConfig) -> dict[str, Any]:
+    import cv2
+
+    from recordings.image_masks import read_image_masks
+    from scenarios import repo_path
+
+    rgbs, masks, names = [], [], []
+    for li in read_image_masks(repo_path(spec.images), repo_path(spec.masks),
+                               color=spec.mask_color, colour_images=True):
+        if config.max_images and len(rgbs) >= config.max_images:
+            break
+        rgb, m = li.rgb, li.mask
+        if max(rgb.shape[:2]) > config.max_side:
+            s = config.max_side / max(rgb.shape[:2])
+            size = (round(rgb.shape[1] * s), round(rgb.shape[0] * s))
+            rgb = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+            m = cv2.resize(m.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST) > 0
+        rgbs.append(rgb)
+        masks.append(m)
+        names.append(li.path.name)
+    if len(rgbs) < spec.folds:
+        raise ConfigError(f"sets.{spec.name}: {len(rgbs)} images for {spec.folds} folds")
+    return {"rgb": rgbs, "mask": masks, "names": names, "spec": spec}
+
+
+def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
+    """Read the sets, train and predict every fold, score, tabulate."""
+    from algorithms.segmentation.metrics import score_frames
+    from scenarios.parallel import spawn_imap
+
+    t0 = time.perf_counter()
+    sets = {s.name: _load(s, config) for s in config.sets}
+    ctx.timings["read_s"] = time.perf_counter() - t0
+    jobs = [(name, f) for name, d in sets.items() for f in range(d["spec"].folds)]
+    preds: dict[str, dict[str, dict[int, np.ndarray]]] = {n: {} for n in sets}
+    seconds: dict[str, dict[str, list[float]]] = {n: {} for n in sets}
+    folds: dict[str, list[dict]] = {n: [] for n in sets}
+    t0 = time.perf_counter()
+    try:
+        results = spawn_imap(_fold_job, jobs, config.workers,
+                             shared={"sets": sets, "config": config, "seed": ctx.seed},
+                             setter=f"{__name__}:_set_data")
+        for j, r in enumerate(results):
+            name, fold = r["job"]
+            d = sets[name]
+            for m, ps in r["pred"].items():
+                for i, p in zip(r["test"], ps):
+                    preds[name].setdefault(m, {})[i] = p
+                seconds[name].setdefault(m, []).extend(r["seconds"][m])
+            folds[name].append({"fold": fold, "train_s": round(r["train_s"], 1),
+                                "scored": [d["names"][i] for i in r["test"]],
+                                "trained_on": [d["names"][i] for i in range(len(d["rgb"]))
+                                               if i not in r["test"]]})
+            ctx.progress(j + 1, len(jobs), "training folds")
+    finally:
+        _set_data({})
+    ctx.timings["train_and_predict_s"] = time.perf_counter() - t0
+    metrics: dict[str, Any] = {"sets": {}, "folds": folds}
+    for name, d in sets.items():
+        spec = d["spec"]
+        idx = list(range(len(d["rgb"])))
+        entry: dict[str, Any] = {"fruit": spec.fruit, "images": len(idx), "folds": spec.folds,
+                                 "size": list(d["rgb"][0].shape[:2]), "methods": {}}
+        for m, by_i in preds[name].items():
+            s = score_frames([by_i[i] for i in idx], [d["mask"][i] for i in idx])
+            entry["methods"][m] = {
+                "pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
+                "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
+                "iou": s.iou, "fruits": s.fruits,
+                "median_s_per_frame": float(np.median(seconds[name][m]))}
+        metrics["sets"][name] = entry
+    goals = {}
+    pine = [e for e in metrics["sets"].values() if e["fruit"] == "pineapple"]
+    if pine and "dense" in pine[0]["methods"]:
+        st = pine[0]["methods"]["dense"]
+        goals = {"pineapple_accuracy": {"bar": config.goal_accuracy,
+                                        "value": st["pixel_accuracy"],
+                                        "ok": bool(st["pixel_accuracy"] >= config.goal_accuracy)},
+                 "pineapple_false_alarm": {
+                     "bar": config.goal_false_alarm, "value": st["false_alarm_rate"],
+                     "ok": bool(st["false_alarm_rate"] <= config.goal_false_alarm)}}
+    metrics["goals"] = goals
+    return RunOutcome(metrics, _report(metrics), [],
+                      passed=all(g["ok"] for g in goals.values()) if goals else None)
+
+
+def _pct(v: float) -> str:
+    return "n/a" if v != v else f"{100 * v:.2f}"
+
+
+def _report(metrics: dict) -> str:
+    lines = ["## Segmentation on real labelled images", "",
+             "k-fold by file name: each image is predicted by models trained on the other folds "
+             "only (the folds are listed in `metrics.json` under `folds`). `dense`: chapter 4's "
+             "method (4.2); `colour`: Fig. 4.1's CIELAB back-projection baseline. The simulated "
+             "figure of the same method is Table 4.1 of `field-mature-rows` "
+             "(docs/results/segmentation.md).", "",
+             "| set | fruit | images (folds) | size | method | pixel accuracy % | hits % | "
+             "misses % | false alarms % | IoU | s per frame |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, e in metrics["sets"].items():
+        for m, st in e["methods"].items():
+            lines.append(f"| {name} | {e['fruit']} | {e['images']} ({e['folds']}) | "
+                         f"{e['size'][1]}x{e['size'][0]} | {m} | {_pct(st['pixel_accuracy'])} | "
+                         f"{_pct(st['hit_rate'])} | {_pct(st['miss_rate'])} | "
+                         f"{_pct(st['false_alarm_rate'])} | {st['iou']:.3f} | "
+                         f"{st['median_s_per_frame']:.2f} |")
+    if metrics["goals"]:
+        lines += ["", "| goal | bar % | measured % | met |", "|---|---|---|---|"]
+        for k, g in metrics["goals"].items():
+            lines.append(f"| {k} | {_pct(g['bar'])} | {_pct(g['value'])} | "
+                         f"{'yes' if g['ok'] else 'no'} |")
+    return "\n".join(lines) + "\n"

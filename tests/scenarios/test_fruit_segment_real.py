@@ -1,0 +1,41 @@
+"""fruit-segment-real: k-fold segmentation, folds disjoint, figures from the predictions."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import pytest
+
+from recordings.image_masks import write_mask_png
+from scenarios.registry import resolve
+from scenarios.runner import run_scenario
+from tests.algorithms.segmentation.test_dense import textured
+
+pytest.importorskip("maxflow")
+
+
+def test_every_image_is_predicted_once_by_a_model_that_never_saw_it(tmp_path):
+    img, msk = tmp_path / "img", tmp_path / "msk"
+    img.mkdir()
+    msk.mkdir()
+    for k in range(4):
+        rgb, m = textured(k)
+        cv2.imwrite(str(img / f"f{k}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        write_mask_png(msk / f"f{k}.png", m)
+    sets = f"[{{name: gen, images: {img}, masks: {msk}, folds: 2}}]"
+    folder, outcome = run_scenario(
+        resolve("fruit-segment-real"), seed=2, out_dir=tmp_path / "run",
+        overrides=[f"sets={sets}", "segmentation.neighbours=0", "workers=2",
+                   "segmentation.dictionary_descriptors=20000", "segmentation.words=20"])
+    m = json.loads((folder / "metrics.json").read_text())
+    folds = m["folds"]["gen"]
+    assert sorted(f["fold"] for f in folds) == [0, 1]
+    assert sorted(s for f in folds for s in f["scored"]) == [f"f{k}.png" for k in range(4)]
+    for f in folds:
+        assert not set(f["scored"]) & set(f["trained_on"])
+    st = m["sets"]["gen"]["methods"]
+    assert set(st) == {"dense", "colour"}
+    assert st["dense"]["pixel_accuracy"] > 0.8  # as segment train/predict on these scenes
+    assert m["goals"]["pineapple_accuracy"]["value"] == st["dense"]["pixel_accuracy"]
+    assert "| gen | pineapple | 4 (2) |" in (folder / "report.md").read_text()
