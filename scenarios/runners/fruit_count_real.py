@@ -102,6 +102,9 @@ class FruitCountRealConfig:
     methods : list of {"A", "B", "C", "D"}
     neighbour_candidates : list of int
         Method C's N for the ``real`` and ``both`` models (5.2.4: 1).
+    calibrate : bool
+        Tune the thresholds of the trained regimes on their training images (5.2.3); off keeps
+        the chapter's values (small test runs).
     calibration_passes : int
         Passes of the threshold tuning (:func:`scenarios.runners.mango_counting.calibrate`).
     sim_calibration_images : int or None
@@ -122,6 +125,7 @@ class FruitCountRealConfig:
     regimes: list[str] = field(default_factory=lambda: list(REGIMES))
     methods: list[str] = field(default_factory=lambda: ["A", "B", "C", "D"])
     neighbour_candidates: list[int] = field(default_factory=lambda: [1])
+    calibrate: bool = True
     calibration_passes: int = 3
     sim_calibration_images: int | None = None
     sim_validation_set: str = "1"
@@ -205,7 +209,7 @@ def _train_job(job: tuple[str, int, str]) -> dict:
                                  _DATA["seed"] * 1000 + fold)
     t0 = time.perf_counter()
     models, counting = train_labelled(
-        train, config.methods, seed=_DATA["seed"] + fold,
+        train, config.methods, seed=_DATA["seed"] + fold, calibrate=config.calibrate,
         counting={"neighbour_candidates": config.neighbour_candidates,
                   "calibration_passes": config.calibration_passes})
     train_s = time.perf_counter() - t0
@@ -297,7 +301,7 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
             name, fold, regime = r["job"]
             for m, rows in r["rows"].items():
                 results.setdefault((name, regime), {}).setdefault(m, []).extend(rows)
-            folds_info[name][fold].setdefault("train_s", {})[regime] = round(r["train_s"], 1)
+            ctx.timings[f"train_{name}_fold{fold}_{regime}_s"] = r["train_s"]
             folds_info[name][fold].setdefault("thresholds", {})[regime] = r["thresholds"]
             if r["ranges"] is not None:
                 folds_info[name][fold]["randomisation_ranges"] = r["ranges"]

@@ -209,8 +209,8 @@ def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
                 for i, p in zip(r["test"], ps):
                     preds[name].setdefault(m, {})[i] = p
                 seconds[name].setdefault(m, []).extend(r["seconds"][m])
-            folds[name].append({"fold": fold, "train_s": round(r["train_s"], 1),
-                                "scored": [d["names"][i] for i in r["test"]],
+            ctx.timings[f"train_{name}_fold{fold}_s"] = r["train_s"]
+            folds[name].append({"fold": fold, "scored": [d["names"][i] for i in r["test"]],
                                 "trained_on": [d["names"][i] for i in range(len(d["rgb"]))
                                                if i not in r["test"]]})
             ctx.progress(j + 1, len(jobs), "training folds")
@@ -228,8 +228,8 @@ def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
             entry["methods"][m] = {
                 "pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
                 "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
-                "iou": s.iou, "fruits": s.fruits,
-                "median_s_per_frame": float(np.median(seconds[name][m]))}
+                "iou": s.iou, "fruits": s.fruits}
+            ctx.timings[f"{name}_{m}_s_per_frame"] = float(np.median(seconds[name][m]))
         metrics["sets"][name] = entry
     goals = {}
     pine = [e for e in metrics["sets"].values() if e["fruit"] == "pineapple"]
@@ -242,7 +242,7 @@ def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
                      "bar": config.goal_false_alarm, "value": st["false_alarm_rate"],
                      "ok": bool(st["false_alarm_rate"] <= config.goal_false_alarm)}}
     metrics["goals"] = goals
-    return RunOutcome(metrics, _report(metrics), [],
+    return RunOutcome(metrics, _report(metrics, ctx.timings), [],
                       passed=all(g["ok"] for g in goals.values()) if goals else None)
 
 
@@ -250,7 +250,7 @@ def _pct(v: float) -> str:
     return "n/a" if v != v else f"{100 * v:.2f}"
 
 
-def _report(metrics: dict) -> str:
+def _report(metrics: dict, timings: dict[str, float]) -> str:
     lines = ["## Segmentation on real labelled images", "",
              "k-fold by file name: each image is predicted by models trained on the other folds "
              "only (the folds are listed in `metrics.json` under `folds`). `dense`: chapter 4's "
@@ -266,7 +266,7 @@ def _report(metrics: dict) -> str:
                          f"{e['size'][1]}x{e['size'][0]} | {m} | {_pct(st['pixel_accuracy'])} | "
                          f"{_pct(st['hit_rate'])} | {_pct(st['miss_rate'])} | "
                          f"{_pct(st['false_alarm_rate'])} | {st['iou']:.3f} | "
-                         f"{st['median_s_per_frame']:.2f} |")
+                         f"{timings[f'{name}_{m}_s_per_frame']:.2f} |")
     if metrics["goals"]:
         lines += ["", "| goal | bar % | measured % | met |", "|---|---|---|---|"]
         for k, g in metrics["goals"].items():

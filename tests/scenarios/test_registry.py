@@ -42,6 +42,12 @@ SMALL = {
                        "method_c.width=360", "method_c.height=240", "segmentation.words=20",
                        "segmentation.dictionary_descriptors=20000",
                        "segmentation.superpixels.method=slic", "neighbour_candidates=[1]"],
+    # + labelled canopies written by _labelled_canopies
+    "fruit_count_real": ["regimes=[real]", "methods=[B]", "calibrate=false",
+                         "sim_validation_images=0", "workers=1"],
+    # + image and mask folders written by _masked_images
+    "fruit_segment_real": ["segmentation.neighbours=0", "segmentation.words=20",
+                           "segmentation.dictionary_descriptors=20000", "workers=1"],
     "field_mock": ["frames=6", "camera.width=160", "camera.height=120",
                    "reconstruction.masks=truth", "reconstruction.pipeline.min_mask_px=20",
                    "reconstruction.pipeline.model_frame_stride=1",
@@ -66,6 +72,8 @@ PASSED_AT_SMALL_SIZE = {
     "pursuit_experiment1": "bar",
     "field_mock": "bar",
     "mango_counting": "bar",
+    "fruit_count_real": "bar",     # the issue's goals on real images (small runs: generated)
+    "fruit_segment_real": "bar",   # the issue's goals on real pineapples (small: generated)
 }
 
 SCENARIOS = sorted(library())
@@ -90,6 +98,45 @@ def _labelled_clips(folder):
     return [f"labels={labels}", f"clips={clips}"]
 
 
+def _labelled_canopies(folder):
+    """Four generated canopies (360 px wide) with their fruit as ACFR circle CSVs."""
+    import cv2
+
+    from tests.algorithms.counting import scene
+
+    img, lab = folder / "canopies", folder / "circles"
+    img.mkdir(exist_ok=True)
+    lab.mkdir(exist_ok=True)
+    for s in range(4):
+        sc = scene(s, width=360)
+        cv2.imwrite(str(img / f"c{s}.png"), cv2.cvtColor(sc.rgb, cv2.COLOR_RGB2BGR))
+        (lab / f"c{s}.csv").write_text("#item,c-x,c-y,radius,label\n" + "".join(
+            f"{i},{x:.1f},{y:.1f},{(a + b) / 2:.1f},1\n"
+            for i, ((x, y), (a, b)) in enumerate(zip(sc.centres_xy, sc.axes))))
+    return [f"sets=[{{name: gen, images: {img}, labels: {lab}, folds: 2, fruit: apple}}]"]
+
+
+def _masked_images(folder):
+    """Four generated textured images with their masks."""
+    import cv2
+
+    from recordings.image_masks import write_mask_png
+    from tests.algorithms.segmentation.test_dense import textured
+
+    img, msk = folder / "textured", folder / "masks"
+    img.mkdir(exist_ok=True)
+    msk.mkdir(exist_ok=True)
+    for k in range(4):
+        rgb, m = textured(k)
+        cv2.imwrite(str(img / f"f{k}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+        write_mask_png(msk / f"f{k}.png", m)
+    return [f"sets=[{{name: gen, images: {img}, masks: {msk}, folds: 2}}]"]
+
+
+_DATA_FOR = {"fire_composite": _labelled_clips, "fruit_count_real": _labelled_canopies,
+             "fruit_segment_real": _masked_images}
+
+
 def test_library_is_not_empty_and_every_runner_has_small_settings():
     assert "rgbd-orbit" in SCENARIOS
     for name in SCENARIOS:
@@ -104,8 +151,8 @@ def test_library_is_not_empty_and_every_runner_has_small_settings():
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_same_seed_same_metrics_different_seed_differs(name, tmp_path):
     spec = resolve(name)
-    small = SMALL[spec.runner] + (_labelled_clips(tmp_path) if spec.runner == "fire_composite"
-                                  else [])
+    data = _DATA_FOR.get(spec.runner)
+    small = SMALL[spec.runner] + (data(tmp_path) if data else [])
     a, out_a = run_scenario(spec, seed=3, overrides=small, out_dir=tmp_path / "a")
     b, _ = run_scenario(spec, seed=3, overrides=small, out_dir=tmp_path / "b")
     c, _ = run_scenario(spec, seed=4, overrides=small, out_dir=tmp_path / "c")
