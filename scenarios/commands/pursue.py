@@ -141,6 +141,9 @@ class PursueConfig:
     compare_opencv : bool
         Also run every other tracker the installed OpenCV offers (and the chapter's, when
         another is the tracker), on sequences with ground truth: ``peers`` in the metrics.
+    peers : list of str or None
+        With ``compare_opencv``, only these trackers (None: every one available; CSRT and TLD
+        take 30-70 ms a frame).
     folder_fps : float
         Frame rate given to image folders (they carry no time stamps; OTB's sequences are
         mostly 30 fps). Videos use their own time stamps.
@@ -152,10 +155,15 @@ class PursueConfig:
     tracker: CamshiftParams = field(default_factory=CamshiftParams)
     ekf_params: str = "default"
     compare_opencv: bool = True
+    peers: list[str] | None = None
     folder_fps: float = 30.0
     navdata_offset_s: float = 0.0
 
     def __post_init__(self) -> None:
+        bad = [n for n in self.peers or [] if n not in {t.value for t in TrackerName}]
+        if bad:
+            raise ConfigError(f"peers: unknown tracker(s) {bad}; expected some of "
+                              f"{[t.value for t in TrackerName]}")
         if not (math.isfinite(self.folder_fps) and self.folder_fps > 0):
             raise ConfigError(f"folder_fps: expected a positive frame rate, got "
                               f"{self.folder_fps}")
@@ -231,7 +239,8 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
             raise ValidationError("odometry given but no camera intrinsics: pass --intrinsics "
                                   "fx,fy,cx,cy (or put camera.txt beside the video)")
     primary = make_tracker(config.tracker_name, config.tracker)
-    names = [n for n in available_trackers() if n != primary.name] \
+    names = [n for n in available_trackers() if n != primary.name
+             and (config.peers is None or n in config.peers)] \
         if config.compare_opencv and gt else []
     others = {n: make_tracker(n, config.tracker) for n in names}
     rows, boxes, stamps, phases, times = [], [], [], [], []

@@ -8,7 +8,7 @@ import pytest
 from algorithms.errors import ValidationError
 from recordings.errors import RecordingFormatError
 from scenarios.cli import main
-from scenarios.commands.pursue import parse_box, pursue
+from scenarios.commands.pursue import PursueConfig, parse_box, pursue
 from scenarios.registry import resolve
 from scenarios.runner import run_scenario
 
@@ -97,9 +97,10 @@ def test_pursue_otb_sequence(shared_data, tmp_path):
     seq = shared_data / "tracking" / "uav123_person11"
     if not seq.is_dir():
         pytest.skip("sequence not present")
-    pursue(seq, out_dir=tmp_path / "o")
+    pursue(seq, PursueConfig(peers=["mil"]), out_dir=tmp_path / "o")
     m = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert m["source"]["kind"] == "otb" and m["source"]["frames"] == 241
+    assert set(m["peers"]) == {"mil"}
     otb, mil = m["otb"], m["peers"]["mil"]
     assert 0.55 <= otb["success_auc"] <= 0.65 and 0.80 <= otb["precision_20px"] <= 0.90, otb
     assert otb["success_auc"] > mil["success_auc"] + 0.2, (otb, mil)
