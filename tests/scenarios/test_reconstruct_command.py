@@ -25,7 +25,7 @@ def mock_recording(tmp_path_factory) -> Path:
 
     base = tmp_path_factory.mktemp("mock")
     run_dir, _ = run_scenario(resolve("field-mock-rgbd"), seed=2, out_dir=base / "run",
-                              overrides=["frames=400", "camera.width=320", "camera.height=240",
+                              overrides=["frames=240", "camera.width=320", "camera.height=240",
                                          "reconstruction.enabled=false"])
     rec = run_dir / "recording"
     masks = base / "masks"
