@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from algorithms.checks import NON_NEGATIVE_INT, POSITIVE_INT, validated
+from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE_INT, validated
 from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
 
@@ -91,7 +91,9 @@ def _shared_sets() -> list[RealCountSet]:
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(workers=POSITIVE_INT, sim_validation_images=NON_NEGATIVE_INT)
+@validated(workers=POSITIVE_INT, sim_validation_images=NON_NEGATIVE_INT,
+           calibration_passes=POSITIVE_INT, goal_sim_error=NON_NEGATIVE,
+           goal_both_error=NON_NEGATIVE, goal_apple_error=NON_NEGATIVE)
 class FruitCountRealConfig:
     """Configuration of ``fruit-count-real``.
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from algorithms.checks import NON_NEGATIVE_INT, POSITIVE_INT, validated
+from algorithms.checks import NON_NEGATIVE_INT, POSITIVE_INT, UNIT, validated
 from algorithms.segmentation.dense import SegmentationParams
 from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome
@@ -80,7 +80,8 @@ def _segmentation() -> SegmentationParams:
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(max_side=POSITIVE_INT, workers=POSITIVE_INT, max_images=NON_NEGATIVE_INT)
+@validated(max_side=POSITIVE_INT, workers=POSITIVE_INT, max_images=NON_NEGATIVE_INT,
+           goal_accuracy=UNIT, goal_false_alarm=UNIT)
 class FruitSegmentRealConfig:
     """Configuration of ``fruit-segment-real``.
 
