@@ -333,22 +333,35 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
                       passed=all(g["ok"] for g in goals.values()) if goals else None)
 
 
-def _best(metrics: dict, fruit: str, regimes: tuple[str, ...]) -> tuple[float, str] | None:
-    errs = [(st["count_error"], f"{name}.{regime}.{m}")
-            for name, s in metrics["sets"].items() if s["fruit"] == fruit
-            for regime in regimes for m, st in s["regimes"].get(regime, {}).items()]
-    errs = [e for e in errs if e[0] == e[0]]
-    return min(errs) if errs else None
+def _pooled_best(metrics: dict, fruit: str, regimes: tuple[str, ...]
+                 ) -> tuple[float, str] | None:
+    """The best (regime, method) by the count error over every image of that fruit's sets.
+
+    Images are pooled over the sets that have the regime (a goal holds over the user's real
+    images, not on the easiest set; a set scored by ``sim`` only is not in ``both``'s pool).
+    """
+    best = None
+    for regime in regimes:
+        sets = [s for s in metrics["sets"].values() if s["fruit"] == fruit
+                and regime in s["regimes"]]
+        methods = set.intersection(*[set(s["regimes"][regime]) for s in sets]) \
+            if sets else set()
+        for m in sorted(methods):
+            rows = [r for s in sets for r in s["regimes"][regime][m]["per_image"]]
+            e = count_error(rows)
+            if e == e and (best is None or e < best[0]):
+                best = (e, f"{regime}.{m} ({len(rows)} images)")
+    return best
 
 
 def _goals(metrics: dict, config: FruitCountRealConfig) -> dict[str, dict]:
-    """Each goal with the best method's figure (the issue asks for one method to reach it)."""
+    """Each goal with the best method's figure over every scored image of that fruit."""
     out = {}
     for key, fruit, regimes, bar in (
             ("mango_sim_only", "mango", ("sim", "sim-dr"), config.goal_sim_error),
             ("mango_with_real", "mango", ("both",), config.goal_both_error),
             ("apple_real", "apple", ("real",), config.goal_apple_error)):
-        best = _best(metrics, fruit, regimes)
+        best = _pooled_best(metrics, fruit, regimes)
         if best is not None:
             out[key] = {"bar": bar, "best": best[0], "by": best[1], "ok": bool(best[0] <= bar)}
     return out
@@ -396,7 +409,8 @@ def _report(metrics: dict, config: FruitCountRealConfig) -> str:
             lines.append(f"| {m} | {st['f1']:.2f} | {_pct(st['count_error'])} | "
                          + " | ".join(cells) + " |")
         lines.append("")
-    lines += ["### Goals (mean absolute count error per image, best method)", "",
+    lines += ["### Goals (mean absolute count error per image over every scored image of the "
+              "fruit, best regime and method)", "",
               "| goal | bar % | best % | method | met |", "|---|---|---|---|---|"]
     for k, g in metrics["goals"].items():
         lines.append(f"| {k} | {_pct(g['bar'])} | {_pct(g['best'])} | {g['by']} | "
