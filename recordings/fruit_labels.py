@@ -54,7 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from recordings.errors import RecordingFormatError
-from recordings.image_masks import IMAGE_SUFFIXES, _mask_file, via_regions
+from recordings.image_masks import IMAGE_SUFFIXES, _mask_file, read_mask_image, via_regions
 from recordings.text import read_text_file
 
 __all__ = ["FORMATS", "FruitInstance", "FruitLabelSource", "ImageFruitLabels"]
@@ -387,12 +387,7 @@ def _polygons_json(path: Path) -> list[FruitInstance]:
 
 
 def _mask_instances(path: Path, shape: tuple[int, int]) -> tuple[list[FruitInstance], bool]:
-    m = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if m is None:
-        raise RecordingFormatError(f"{path}: not a readable mask image")
-    if m.shape[:2] != shape:
-        raise RecordingFormatError(f"{path}: mask is {m.shape[1]}x{m.shape[0]}, its image is "
-                                   f"{shape[1]}x{shape[0]}")
+    m = read_mask_image(path, shape)
     if m.ndim == 3:
         m = m.reshape(shape[0], shape[1], -1).max(axis=2)
     values = np.unique(m)

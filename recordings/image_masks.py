@@ -29,7 +29,7 @@ from recordings.text import read_text_file
 
 __all__ = ["IMAGE_SUFFIXES", "LabeledImage", "MaskSource", "SkippedImage", "image_files",
            "jpeg_quality", "list_images", "read_image", "read_image_masks", "read_mask_for",
-           "via_regions",
+           "read_mask_image", "via_regions",
            "write_mask_png"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -144,14 +144,23 @@ def _mask_file(folder: Path, stem: str) -> Path | None:
     return None
 
 
-def _read_mask(path: Path, shape: tuple[int, int], color: Sequence[int] | None
-               ) -> NDArray[np.bool_]:
+def read_mask_image(path: Path, shape: tuple[int, int]) -> NDArray:
+    """A mask or label image as stored (any depth, one or more channels).
+
+    Checked to be readable and of its image's ``shape`` (H, W).
+    """
     m = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if m is None:
         raise RecordingFormatError(f"{path}: not a readable mask image")
     if m.shape[:2] != shape:
         raise RecordingFormatError(f"{path}: mask is {m.shape[1]}x{m.shape[0]}, its image is "
                                    f"{shape[1]}x{shape[0]}")
+    return m
+
+
+def _read_mask(path: Path, shape: tuple[int, int], color: Sequence[int] | None
+               ) -> NDArray[np.bool_]:
+    m = read_mask_image(path, shape)
     if color is not None:
         if m.ndim != 3:
             raise RecordingFormatError(f"{path}: --mask-color needs a colour mask, got a "
