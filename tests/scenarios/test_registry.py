@@ -30,6 +30,7 @@ SMALL = {
                              "ranking_sets=[]"],
     "fire_composite": ["max_frames=20"],  # + labelled clips written by _labelled_clips
     "field_segmentation": ["camera.width=240", "camera.height=160", "frames_per_row=2",
+                           "test_frames_per_row=2", "train_rows=[0,1]",
                            "neighbours=[0]", "table_neighbours=0", "targets=[plant]",
                            "segmentation.words=20",
                            "segmentation.dictionary_descriptors=20000",
