@@ -47,7 +47,7 @@ from scenarios.config import ConfigError
 from scenarios.outputs import output_folder
 
 __all__ = ["CountTrainConfig", "LabelledSet", "TrainMethods", "labelled_images",
-           "train_from_labels", "train_labelled"]
+           "scale_per_width", "train_from_labels", "train_labelled"]
 
 Progress = Callable[[int, int, str], None]
 
@@ -146,6 +146,19 @@ class LabelledSet:
     skipped: list[SkippedImage]
 
 
+def scale_per_width(widths: Sequence[int], labels: Sequence[ImageFruitLabels]) -> float:
+    """``k`` of the scale rule (module docstring) from images of these widths and labels.
+
+    The median over the labelled fruit with a size of (fruit length / native fruit length) /
+    (image width / 4752); NaN when no fruit has a size (points only, or no fruit).
+    """
+    from algorithms.counting import NATIVE_FRUIT_PX, NATIVE_WIDTH_PX
+
+    r = [f.size_px / NATIVE_FRUIT_PX / (w / NATIVE_WIDTH_PX)
+         for w, lab in zip(widths, labels) for f in lab.instances if math.isfinite(f.size_px)]
+    return float(np.median(r)) if r else float("nan")
+
+
 def labelled_images(files: Sequence[Path], source: FruitLabelSource, *,
                     scale: float | None = None, fruit_size_px: float | None = None,
                     skip_bad: bool = False, progress: Progress | None = None) -> LabelledSet:
@@ -174,15 +187,11 @@ def labelled_images(files: Sequence[Path], source: FruitLabelSource, *,
     if scale is not None:
         k = float("nan")
     else:
-        ratios = [f.size_px / NATIVE_FRUIT_PX / (rgb.shape[1] / NATIVE_WIDTH_PX)
-                  for rgb, lab in zip(rgbs, labs) for f in lab.instances
-                  if math.isfinite(f.size_px)]
-        if ratios:
-            k = float(np.median(ratios))
-        elif fruit_size_px is not None:
+        k = scale_per_width([rgb.shape[1] for rgb in rgbs], labs)
+        if not math.isfinite(k) and fruit_size_px is not None:
             k = float(np.median([fruit_size_px / NATIVE_FRUIT_PX /
                                  (rgb.shape[1] / NATIVE_WIDTH_PX) for rgb in rgbs]))
-        else:
+        elif not math.isfinite(k):
             raise RecordingFormatError(f"{source.path}: the labels give no fruit size (points "
                                        "only, or no fruit); give --scale or fruit_size_px")
     fruit = MANGO_CLASSES.index("fruit")

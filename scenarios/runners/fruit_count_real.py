@@ -168,11 +168,9 @@ def _with_scale(images: list, k: float) -> list:
 
 
 def _scale_rule(images: list, labels: list) -> float:
-    from algorithms.counting import NATIVE_FRUIT_PX, NATIVE_WIDTH_PX
+    from scenarios.commands.count_train import scale_per_width
 
-    r = [f.size_px / NATIVE_FRUIT_PX / (im.rgb.shape[1] / NATIVE_WIDTH_PX)
-         for im, lab in zip(images, labels) for f in lab.instances if np.isfinite(f.size_px)]
-    return float(np.median(r)) if r else float("nan")
+    return scale_per_width([im.rgb.shape[1] for im in images], labels)
 
 
 # data the workers read (:func:`_set_data`, called in each worker before its first job)
@@ -216,7 +214,7 @@ def _train_job(job: tuple[str, int, str]) -> dict:
                   "calibration_passes": config.calibration_passes})
     train_s = time.perf_counter() - t0
     test = _with_scale([im for im, f in zip(d["images"], d["fold"]) if f == fold], k)
-    return {"job": job, "scale_per_width": k, "train_s": train_s,
+    return {"job": job, "train_s": train_s,
             "ranges": None if ranges is None else asdict(ranges),
             "rows": _score(test, models, counting, config.methods),
             "thresholds": {"A": asdict(counting.method_a), "B": asdict(counting.method_b),
