@@ -23,8 +23,8 @@ from pathlib import Path
 from _report import SHARED_DATA, emit, machine  # noqa: E402  (benchmarks/ helper)
 
 from algorithms.image_stats import STAT_KEYS, image_statistics, summarise_statistics
-from recordings.fruit_labels import FruitLabelSource
-from recordings.image_masks import jpeg_quality, list_images, read_image
+from recordings.fruit_labels import FruitLabelSource, read_labelled_images
+from recordings.image_masks import jpeg_quality, list_images
 
 #: (name, images folder, labels, format) under the shared fruit folder
 REAL_SETS = (
@@ -45,9 +45,7 @@ def real_rows(data: Path, images: str, labels: str, fmt: str, limit: int | None
     """The statistics of each image of one labelled real set."""
     src = FruitLabelSource(data / labels, fmt)
     rows = []
-    for f in list_images(data / images)[:limit]:
-        rgb = read_image(f, colour=True)
-        lab = src.for_image(f, rgb.shape[:2])
+    for f, rgb, lab in read_labelled_images(list_images(data / images)[:limit], src):
         rows.append(image_statistics(rgb, lab.instance_ids(rgb.shape[:2]) > 0,
                                      lab.median_size_px(), jpeg_quality(f)))
     return rows

@@ -45,7 +45,7 @@ import io
 import json
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,10 +54,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from recordings.errors import RecordingFormatError
-from recordings.image_masks import IMAGE_SUFFIXES, _mask_file, read_mask_image, via_regions
+from recordings.image_masks import (
+    IMAGE_SUFFIXES,
+    SkippedImage,
+    _mask_file,
+    read_image,
+    read_mask_image,
+    via_regions,
+)
 from recordings.text import read_text_file
 
-__all__ = ["FORMATS", "FruitInstance", "FruitLabelSource", "ImageFruitLabels"]
+__all__ = ["FORMATS", "FruitInstance", "FruitLabelSource", "ImageFruitLabels",
+           "read_labelled_images"]
 
 FORMATS = ("auto", "yolo", "via", "coco", "voc", "acfr-circles", "acfr-boxes", "points",
            "polygons-json", "masks")
@@ -599,3 +607,24 @@ class FruitLabelSource:
                                            f"outside the {w}x{h} image {f.name} (labels of "
                                            "another image, or another image size?)")
         return ImageFruitLabels(f.name, tuple(inst), src, self.format, approx)
+
+
+def read_labelled_images(files: Sequence[Path], source: FruitLabelSource, *,
+                         skipped: list[SkippedImage] | None = None
+                         ) -> Iterator[tuple[Path, NDArray[np.uint8], ImageFruitLabels]]:
+    """Yield each image file (read as RGB) with its labels from ``source``.
+
+    A bad image or label file raises :class:`RecordingFormatError` naming it, unless a
+    ``skipped`` list is given: then it is appended there (file and reason) and the next image
+    follows (as :func:`recordings.image_masks.read_image_masks`).
+    """
+    for f in files:
+        try:
+            rgb = read_image(f, colour=True)
+            lab = source.for_image(f, rgb.shape[:2])
+        except RecordingFormatError as exc:
+            if skipped is None:
+                raise
+            skipped.append(SkippedImage(f, str(exc)))
+            continue
+        yield f, rgb, lab

@@ -41,8 +41,13 @@ from typing import Any
 import numpy as np
 
 from recordings.errors import RecordingFormatError
-from recordings.fruit_labels import FORMATS, FruitLabelSource, ImageFruitLabels
-from recordings.image_masks import SkippedImage, image_files, read_image
+from recordings.fruit_labels import (
+    FORMATS,
+    FruitLabelSource,
+    ImageFruitLabels,
+    read_labelled_images,
+)
+from recordings.image_masks import SkippedImage, image_files
 from scenarios.config import ConfigError
 from scenarios.outputs import output_folder
 
@@ -166,21 +171,15 @@ def labelled_images(files: Sequence[Path], source: FruitLabelSource, *,
     from algorithms.counting import NATIVE_FRUIT_PX, NATIVE_WIDTH_PX
     from sim.mango import MANGO_CLASSES, MangoFruitTruth, MangoImage
 
-    rgbs, labs, kept, skipped = [], [], [], []
-    for i, f in enumerate(files):
-        try:
-            rgb = read_image(f, colour=True)
-            lab = source.for_image(f, rgb.shape[:2])
-        except RecordingFormatError as exc:
-            if not skip_bad:
-                raise
-            skipped.append(SkippedImage(f, str(exc)))
-            continue
+    rgbs, labs, kept = [], [], []
+    skipped: list[SkippedImage] = []
+    for f, rgb, lab in read_labelled_images(files, source,
+                                            skipped=skipped if skip_bad else None):
         rgbs.append(rgb)
         labs.append(lab)
         kept.append(f)
         if progress:
-            progress(i + 1, len(files), "reading labelled images")
+            progress(len(kept) + len(skipped), len(files), "reading labelled images")
     if not kept:
         raise RecordingFormatError("no labelled image could be read" + (
             f" ({len(skipped)} skipped: {skipped[0].reason})" if skipped else ""))

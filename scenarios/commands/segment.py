@@ -141,19 +141,11 @@ class PredictResult:
 def _label_masks(images: str | Path, labels: str | Path, config: SegmentTrainConfig,
                  skipped: list[SkippedImage] | None) -> tuple[list[LabeledImage], bool]:
     """Masks drawn from fruit labels (:mod:`recordings.fruit_labels`); whether some are weak."""
-    from recordings.fruit_labels import FruitLabelSource
+    from recordings.fruit_labels import FruitLabelSource, read_labelled_images
 
     source = FruitLabelSource(labels, config.label_format)
     out, weak = [], False
-    for f in list_images(images):
-        try:
-            rgb = read_image(f, colour=True)
-            lab = source.for_image(f, rgb.shape[:2])
-        except RecordingFormatError as exc:
-            if skipped is None:
-                raise
-            skipped.append(SkippedImage(f, str(exc)))
-            continue
+    for f, rgb, lab in read_labelled_images(list_images(images), source, skipped=skipped):
         size = config.fruit_size_px or lab.median_size_px()
         if lab.count and not np.isfinite(size) and any(i.kind == "point" for i in lab.instances):
             raise RecordingFormatError(f"{lab.source}: point labels carry no fruit size; give "
