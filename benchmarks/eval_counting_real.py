@@ -4,8 +4,10 @@ Run: ``python benchmarks/eval_counting_real.py [--data DIR] [--model DIR] [--out
 
 - ``mango_night_mangoyolo``: one 512x512 night canopy tile of the MangoYOLO set (CQU, CC BY 4.0),
   YOLO boxes in ``labels_yolo/`` (one box per fruit);
-- ``mango_acfr_kipronokoech``: one 500x500 ACFR 2016 canopy crop (day), polygons in
-  ``annotations/*.json`` (``count`` = fruit).
+- ``mango_acfr_kipronokoech``: the 500x500 ACFR 2016 canopy crops (day), one polygon per fruit
+  in ``annotations/*.json``.
+
+Both are read by :mod:`recordings.fruit_labels` (as ``testbed count train`` reads them).
 
 The models are the testbed's defaults (trained and calibrated on the synthetic calibration set,
 :mod:`scenarios.commands.count`) unless ``--model`` names a folder. These tiles are crops of larger
@@ -19,47 +21,24 @@ label counts (no matching: the labels are boxes or polygons of other annotators'
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 from pathlib import Path
 
-import numpy as np
 from _report import SHARED_DATA, emit, machine  # noqa: E402  (benchmarks/ helper)
 
 from algorithms.counting import NATIVE_FRUIT_PX
+from recordings.fruit_labels import FruitLabelSource, read_labelled_images
+from recordings.image_masks import list_images
 from scenarios.commands.count import CountCommandConfig, CountMethod, count_files
 
 DATA = SHARED_DATA / "fruit"
 
 
-def _yolo(folder: Path) -> list[tuple[Path, int, float]]:
-    out = []
-    for img in sorted((folder / "images").iterdir()):
-        lab = folder / "labels_yolo" / f"{img.stem}.txt"
-        rows = [r.split() for r in lab.read_text().splitlines() if r.strip()]
-        import cv2
-
-        w = cv2.imread(str(img)).shape[1]
-        size = np.median([max(float(r[3]), float(r[4])) * w for r in rows])
-        out.append((img, len(rows), float(size)))
-    return out
-
-
-def _acfr(folder: Path) -> list[tuple[Path, int, float]]:
-    out = []
-    for ann in sorted((folder / "annotations").glob("*.json")):
-        d = json.loads(ann.read_text())
-        sizes = []
-        for poly in d["polygons"]:
-            if isinstance(poly, dict):
-                xs = poly.get("x", poly.get("all_points_x"))
-                ys = poly.get("y", poly.get("all_points_y"))
-                p = np.stack([xs, ys], 1).astype(float)
-            else:
-                p = np.asarray(poly, float).reshape(-1, 2)
-            sizes.append(float(np.ptp(p, axis=0).max()))
-        out.append((folder / "images" / d["image"], int(d["count"]), float(np.median(sizes))))
-    return out
+def _labelled(folder: Path, labels: str) -> list[tuple[Path, int, float]]:
+    """(image, labelled fruit, median fruit length in px) of a set's images."""
+    src = FruitLabelSource(folder / labels)
+    return [(f, lab.count, lab.median_size_px())
+            for f, _, lab in read_labelled_images(list_images(folder / "images"), src)]
 
 
 def main() -> None:
@@ -68,8 +47,10 @@ def main() -> None:
     ap.add_argument("--model", help="counting model folder (default: the testbed's)")
     ap.add_argument("--out", help="write the results as JSON here")
     args = ap.parse_args()
-    sets = {"mango_night_mangoyolo": _yolo(args.data / "mango_night_mangoyolo"),
-            "mango_acfr_kipronokoech": _acfr(args.data / "mango_acfr_kipronokoech")}
+    sets = {"mango_night_mangoyolo": _labelled(args.data / "mango_night_mangoyolo",
+                                               "labels_yolo"),
+            "mango_acfr_kipronokoech": _labelled(args.data / "mango_acfr_kipronokoech",
+                                                 "annotations")}
     results: dict = {"machine": machine(), "images": []}
     with tempfile.TemporaryDirectory() as tmp:
         for name, items in sets.items():
