@@ -203,12 +203,11 @@ def _smoke_grid(config: FireJointCalibrationConfig, base: QuickBlazeParams
     return out
 
 
-_CLIPS: list[LoadedClip] = []  # the clips a forked worker reads (set before the fork)
-
-
 def _marks_task(task: tuple[FireKind, QuickBlazeParams, int]) -> list:
     stream, params, cell = task
-    return [stream_marks(params, stream, c, cell) for c in _CLIPS]
+    from scenarios.parallel import shared
+
+    return [stream_marks(params, stream, c, cell) for c in shared()]
 
 
 def _map_marks(tasks: list[tuple[FireKind, QuickBlazeParams]], clips: list[LoadedClip],
@@ -218,14 +217,10 @@ def _map_marks(tasks: list[tuple[FireKind, QuickBlazeParams]], clips: list[Loade
     Forked workers share the decoded clips; one worker, or a platform without fork, runs them
     here.
     """
-    global _CLIPS
     from scenarios.parallel import fork_imap
 
-    _CLIPS = clips
-    try:
-        yield from fork_imap(_marks_task, [(stream, p, cell) for stream, p in tasks], workers)
-    finally:
-        _CLIPS = []
+    yield from fork_imap(_marks_task, [(stream, p, cell) for stream, p in tasks], workers,
+                         shared=clips)
 
 
 def combined(setting: Setting, flames: list[QuickBlazeParams], smokes: list[QuickBlazeParams],

@@ -173,29 +173,23 @@ def _scale_rule(images: list, labels: list) -> float:
     return scale_per_width([im.rgb.shape[1] for im in images], labels)
 
 
-# data the workers read (:func:`_set_data`, called in each worker before its first job)
-_DATA: dict[str, Any] = {}
-
-
-def _set_data(data: dict[str, Any]) -> None:
-    global _DATA
-    _DATA = data
-
-
 def _train_job(job: tuple[str, int, str]) -> dict:
     """Train one regime on the other folds of one set; score the fold."""
     from scenarios.commands.count_train import train_labelled
+    from scenarios.parallel import shared
+
+    data = shared()
 
     name, fold, regime = job
-    d = _DATA["sets"][name]
-    config: FruitCountRealConfig = _DATA["config"]
+    d = data["sets"][name]
+    config: FruitCountRealConfig = data["config"]
     train = [im for im, f in zip(d["images"], d["fold"]) if f != fold]
     labs = [lab for lab, f in zip(d["labels"], d["fold"]) if f != fold]
     k = _scale_rule(train, labs)
     train = _with_scale(train, k)
     ranges = None
     if regime == "both":
-        train = list(_DATA["sim_calibration"]) + train
+        train = list(data["sim_calibration"]) + train
     elif regime == "sim-dr":
         from algorithms.image_stats import image_statistics, summarise_statistics
         from sim.fruit_domain import ImageDomainRanges, randomise_images
@@ -205,11 +199,11 @@ def _train_job(job: tuple[str, int, str]) -> dict:
             for im, lab, q in zip(train, labs, [d["jpeg"][i] for i, f in enumerate(d["fold"])
                                                 if f != fold]))
         ranges = ImageDomainRanges.from_statistics(stats)
-        train = randomise_images(list(_DATA["sim_calibration"]), ranges,
-                                 _DATA["seed"] * 1000 + fold)
+        train = randomise_images(list(data["sim_calibration"]), ranges,
+                                 data["seed"] * 1000 + fold)
     t0 = time.perf_counter()
     models, counting = train_labelled(
-        train, config.methods, seed=_DATA["seed"] + fold, calibrate=config.calibrate,
+        train, config.methods, seed=data["seed"] + fold, calibrate=config.calibrate,
         counting={"neighbour_candidates": config.neighbour_candidates,
                   "calibration_passes": config.calibration_passes})
     train_s = time.perf_counter() - t0
@@ -291,23 +285,19 @@ def run(config: FruitCountRealConfig, ctx: RunContext) -> RunOutcome:
                 for m, r in rows.items():
                     results.setdefault((name, "sim"), {}).setdefault(m, []).extend(r)
 
-    shared = {"sets": sets, "config": config, "sim_calibration": sim_cal, "seed": ctx.seed}
+    data = {"sets": sets, "config": config, "sim_calibration": sim_cal, "seed": ctx.seed}
     jobs = [(name, fold, regime) for name, d in sets.items() for fold in range(d["spec"].folds)
             for regime in config.regimes if regime != "sim"]
     t0 = time.perf_counter()
-    try:
-        for i, r in enumerate(spawn_imap(_train_job, jobs, config.workers, shared=shared,
-                                         setter=f"{__name__}:_set_data")):
-            name, fold, regime = r["job"]
-            for m, rows in r["rows"].items():
-                results.setdefault((name, regime), {}).setdefault(m, []).extend(rows)
-            ctx.timings[f"train_{name}_fold{fold}_{regime}_s"] = r["train_s"]
-            folds_info[name][fold].setdefault("thresholds", {})[regime] = r["thresholds"]
-            if r["ranges"] is not None:
-                folds_info[name][fold]["randomisation_ranges"] = r["ranges"]
-            ctx.progress(i + 1, len(jobs), "training folds")
-    finally:
-        _set_data({})
+    for i, r in enumerate(spawn_imap(_train_job, jobs, config.workers, shared=data)):
+        name, fold, regime = r["job"]
+        for m, rows in r["rows"].items():
+            results.setdefault((name, regime), {}).setdefault(m, []).extend(rows)
+        ctx.timings[f"train_{name}_fold{fold}_{regime}_s"] = r["train_s"]
+        folds_info[name][fold].setdefault("thresholds", {})[regime] = r["thresholds"]
+        if r["ranges"] is not None:
+            folds_info[name][fold]["randomisation_ranges"] = r["ranges"]
+        ctx.progress(i + 1, len(jobs), "training folds")
     ctx.timings["train_and_score_s"] = time.perf_counter() - t0
 
     metrics: dict[str, Any] = {"sets": {}, "folds": folds_info}

@@ -118,30 +118,24 @@ class FruitSegmentRealConfig:
             raise ConfigError(f"sets: expected distinct names, got {names}")
 
 
-# data the workers read (:func:`_set_data`, called in each worker before its first job)
-_DATA: dict[str, Any] = {}
-
-
-def _set_data(data: dict[str, Any]) -> None:
-    global _DATA
-    _DATA = data
-
-
 def _fold_job(job: tuple[str, int]) -> dict:
     """Train on the other folds of one set, predict the fold."""
     from algorithms.segmentation.baselines import ColorBackprojection
     from algorithms.segmentation.dense import DenseSegmenter
+    from scenarios.parallel import shared
+
+    data = shared()
 
     name, fold = job
-    d = _DATA["sets"][name]
-    config: FruitSegmentRealConfig = _DATA["config"]
+    d = data["sets"][name]
+    config: FruitSegmentRealConfig = data["config"]
     k = d["spec"].folds
     train = [i for i in range(len(d["rgb"])) if i % k != fold]
     test = [i for i in range(len(d["rgb"])) if i % k == fold]
     t0 = time.perf_counter()
     seg = DenseSegmenter(config.segmentation).fit([d["rgb"][i] for i in train],
                                                   [d["mask"][i] for i in train],
-                                                  seed=_DATA["seed"] + fold)
+                                                  seed=data["seed"] + fold)
     out: dict[str, Any] = {"job": job, "train_s": time.perf_counter() - t0, "pred": {},
                            "seconds": {}}
     methods: dict[str, Any] = {"dense": lambda rgb: seg.predict(rgb).mask}
@@ -199,24 +193,20 @@ def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
     seconds: dict[str, dict[str, list[float]]] = {n: {} for n in sets}
     folds: dict[str, list[dict]] = {n: [] for n in sets}
     t0 = time.perf_counter()
-    try:
-        results = spawn_imap(_fold_job, jobs, config.workers,
-                             shared={"sets": sets, "config": config, "seed": ctx.seed},
-                             setter=f"{__name__}:_set_data")
-        for j, r in enumerate(results):
-            name, fold = r["job"]
-            d = sets[name]
-            for m, ps in r["pred"].items():
-                for i, p in zip(r["test"], ps):
-                    preds[name].setdefault(m, {})[i] = p
-                seconds[name].setdefault(m, []).extend(r["seconds"][m])
-            ctx.timings[f"train_{name}_fold{fold}_s"] = r["train_s"]
-            folds[name].append({"fold": fold, "scored": [d["names"][i] for i in r["test"]],
-                                "trained_on": [d["names"][i] for i in range(len(d["rgb"]))
-                                               if i not in r["test"]]})
-            ctx.progress(j + 1, len(jobs), "training folds")
-    finally:
-        _set_data({})
+    results = spawn_imap(_fold_job, jobs, config.workers,
+                         shared={"sets": sets, "config": config, "seed": ctx.seed})
+    for j, r in enumerate(results):
+        name, fold = r["job"]
+        d = sets[name]
+        for m, ps in r["pred"].items():
+            for i, p in zip(r["test"], ps):
+                preds[name].setdefault(m, {})[i] = p
+            seconds[name].setdefault(m, []).extend(r["seconds"][m])
+        ctx.timings[f"train_{name}_fold{fold}_s"] = r["train_s"]
+        folds[name].append({"fold": fold, "scored": [d["names"][i] for i in r["test"]],
+                            "trained_on": [d["names"][i] for i in range(len(d["rgb"]))
+                                           if i not in r["test"]]})
+        ctx.progress(j + 1, len(jobs), "training folds")
     ctx.timings["train_and_predict_s"] = time.perf_counter() - t0
     metrics: dict[str, Any] = {"sets": {}, "folds": folds}
     for name, d in sets.items():
