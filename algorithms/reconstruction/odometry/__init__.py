@@ -21,6 +21,8 @@ The package, in the order of the pipeline:
   (:func:`dvo_odometry`, :func:`dvo_residual_images`);
 * :mod:`~algorithms.reconstruction.odometry.open3d_baseline` -- Open3D's odometry in the same
   result type (:func:`open3d_odometry`);
+* :mod:`~algorithms.reconstruction.odometry.loops` -- ORB appearance check and RANSAC start of
+  loop-closure candidates (:func:`describe_keyframe`, :func:`match_keyframes`);
 * :mod:`~algorithms.reconstruction.odometry.tracking` -- keyframe tracking (:class:`DvoTracker`)
   and the sequence pipeline with its pose graph (:func:`track_sequence`,
   :class:`CameraTrackingParams`).
@@ -53,7 +55,21 @@ from algorithms.reconstruction.odometry.dvo import (
     dvo_odometry,
     dvo_residual_images,
 )
-from algorithms.reconstruction.odometry.frames import DvoFrame, intensity_from_rgb, prepare_frame
+from algorithms.reconstruction.odometry.frames import (
+    CompactDvoFrame,
+    DvoFrame,
+    compact_frame,
+    expand_frame,
+    intensity_from_rgb,
+    prepare_frame,
+)
+from algorithms.reconstruction.odometry.loops import (
+    AppearanceParams,
+    KeyframeAppearance,
+    LoopMatch,
+    describe_keyframe,
+    match_keyframes,
+)
 from algorithms.reconstruction.odometry.open3d_baseline import (
     Open3dMethod,
     Open3dOdometryParams,
@@ -72,12 +88,16 @@ from algorithms.reconstruction.odometry.tracking import (
 )
 
 __all__ = [
+    "AppearanceParams",
     "CameraTrackingParams",
+    "CompactDvoFrame",
     "DvoFrame",
     "DvoParams",
     "DvoResiduals",
     "DvoTracker",
+    "KeyframeAppearance",
     "KeyframeParams",
+    "LoopMatch",
     "OdometryEngine",
     "OdometryResult",
     "Open3dMethod",
@@ -85,10 +105,14 @@ __all__ = [
     "ResidualImages",
     "TrackStep",
     "TrackingResult",
+    "compact_frame",
+    "describe_keyframe",
     "dvo_odometry",
     "dvo_residual_images",
+    "expand_frame",
     "gaussian_entropy",
     "intensity_from_rgb",
+    "match_keyframes",
     "open3d_odometry",
     "prepare_frame",
     "track_sequence",

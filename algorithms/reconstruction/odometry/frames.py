@@ -27,7 +27,8 @@ from algorithms.errors import ValidationError
 from algorithms.reconstruction.odometry.params import DvoParams
 from algorithms.types import CameraIntrinsics, RGBDFrame
 
-__all__ = ["DvoFrame", "intensity_from_rgb", "prepare_frame"]
+__all__ = ["CompactDvoFrame", "DvoFrame", "compact_frame", "expand_frame", "intensity_from_rgb",
+           "prepare_frame"]
 
 #: ITU-R BT.601 luma weights of R, G, B (OpenCV's RGB2GRAY, which DVO uses).
 _LUMA_RGB = (0.299, 0.587, 0.114)
@@ -188,39 +189,88 @@ def prepare_frame(frame: RGBDFrame | tuple[NDArray, NDArray],
         z = np.where((depth > params.min_depth_m) & (depth <= params.max_depth_m), depth,
                      np.float32(np.nan)).astype(np.float32)
     img = np.ascontiguousarray(gray, dtype=np.float32)
+    for _ in range(params.last_level):
+        img = np.asarray(cv2.pyrDown(img), dtype=np.float32)
+        z = np.ascontiguousarray(z[::2, ::2])
+    return _pyramid(img, z, k, params)
+
+
+def _pyramid(img: NDArray[np.float32], z: NDArray[np.float32], k: CameraIntrinsics,
+             params: DvoParams) -> DvoFrame:
+    """Levels ``last_level .. first_level`` from the intensity and depth of ``last_level``."""
     levels: dict[int, _Level] = {}
-    for level in range(params.first_level + 1):
-        if level > 0:
+    for level in range(params.last_level, params.first_level + 1):
+        if level > params.last_level:
             img = np.asarray(cv2.pyrDown(img), dtype=np.float32)
             z = np.ascontiguousarray(z[::2, ::2])
-        if level < params.last_level:
-            continue
-        s = 0.5 ** level
-        fx, fy, cx, cy = k.fx * s, k.fy * s, k.cx * s, k.cy * s
-        h, w = img.shape
-        ix, iy = _gradients(img)
-        zx, zy = _gradients(z)
-        lookup_i = np.stack([img, ix, iy], axis=-1)
-        lookup_z = np.stack([z, zx, zy], axis=-1)
-        valid = np.isfinite(z)
-        if params.intensity_gradient_threshold > 0 and params.depth_gradient_threshold > 0:
-            with np.errstate(invalid="ignore"):
-                it, dt = params.intensity_gradient_threshold, params.depth_gradient_threshold
-                strong = (np.abs(ix) >= it) | (np.abs(iy) >= it)
-                strong |= (np.abs(zx) >= dt) | (np.abs(zy) >= dt)
-            valid &= strong
-        idx = np.flatnonzero(valid)
-        zs = z.ravel()[idx]
-        vv, uu = np.divmod(idx, w)
-        pts = np.empty((3, idx.size), np.float32)
-        pts[0] = (uu.astype(np.float32) - np.float32(cx)) * np.float32(1.0 / fx) * zs
-        pts[1] = (vv.astype(np.float32) - np.float32(cy)) * np.float32(1.0 / fy) * zs
-        pts[2] = zs
-        dz = zs - np.float32(_NGUYEN_Z0_M)
-        sigma_z = np.float32(_NGUYEN_A_M) + np.float32(_NGUYEN_B_PER_M) * dz * dz
-        levels[level] = _Level(w, h, fx, fy, cx, cy, lookup_i, lookup_z, pts, img.ravel()[idx],
-                               sigma_z, idx)
+        levels[level] = _make_level(img, z, level, k, params)
     return DvoFrame(k.width, k.height, k, levels, params._frame_key)
+
+
+def _make_level(img: NDArray[np.float32], z: NDArray[np.float32], level: int,
+                k: CameraIntrinsics, params: DvoParams) -> _Level:
+    """Lookup tables and source points of one level (``z`` NaN where missing)."""
+    s = 0.5 ** level
+    fx, fy, cx, cy = k.fx * s, k.fy * s, k.cx * s, k.cy * s
+    h, w = img.shape
+    ix, iy = _gradients(img)
+    zx, zy = _gradients(z)
+    lookup_i = np.stack([img, ix, iy], axis=-1)
+    lookup_z = np.stack([z, zx, zy], axis=-1)
+    valid = np.isfinite(z)
+    if params.intensity_gradient_threshold > 0 and params.depth_gradient_threshold > 0:
+        with np.errstate(invalid="ignore"):
+            it, dt = params.intensity_gradient_threshold, params.depth_gradient_threshold
+            strong = (np.abs(ix) >= it) | (np.abs(iy) >= it)
+            strong |= (np.abs(zx) >= dt) | (np.abs(zy) >= dt)
+        valid &= strong
+    idx = np.flatnonzero(valid)
+    zs = z.ravel()[idx]
+    vv, uu = np.divmod(idx, w)
+    pts = np.empty((3, idx.size), np.float32)
+    pts[0] = (uu.astype(np.float32) - np.float32(cx)) * np.float32(1.0 / fx) * zs
+    pts[1] = (vv.astype(np.float32) - np.float32(cy)) * np.float32(1.0 / fy) * zs
+    pts[2] = zs
+    dz = zs - np.float32(_NGUYEN_Z0_M)
+    sigma_z = np.float32(_NGUYEN_A_M) + np.float32(_NGUYEN_B_PER_M) * dz * dz
+    return _Level(w, h, fx, fy, cx, cy, lookup_i, lookup_z, pts, img.ravel()[idx], sigma_z, idx)
+
+
+@dataclass(frozen=True, eq=False)
+class CompactDvoFrame:
+    """A :class:`DvoFrame` reduced to the intensity and depth of its finest level.
+
+    What a keyframe store keeps of frames it may match again (loop closure): two float32
+    images at ``last_level`` (0.6 MB for a 640x480 input at DVO's default level 1, against
+    about 5 MB for the full pyramid with its lookup tables and point clouds).
+    :func:`expand_frame` rebuilds the :class:`DvoFrame`, identical to the original.
+    """
+
+    intrinsics: CameraIntrinsics
+    intensity: NDArray[np.float32]
+    depth: NDArray[np.float32]
+    key: tuple = field(repr=False)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held by the two images."""
+        return int(self.intensity.nbytes + self.depth.nbytes)
+
+
+def compact_frame(frame: DvoFrame) -> CompactDvoFrame:
+    """The finest level's intensity and depth of a prepared frame (see :class:`CompactDvoFrame`)."""
+    finest = frame.levels[min(frame.levels)]
+    img = np.ascontiguousarray(finest.lookup_i[..., 0])
+    z = np.ascontiguousarray(finest.lookup_z[..., 0])
+    return CompactDvoFrame(frame.intrinsics, img, z, frame.key)
+
+
+def expand_frame(frame: CompactDvoFrame, params: DvoParams) -> DvoFrame:
+    """Rebuild the :class:`DvoFrame` a :class:`CompactDvoFrame` came from."""
+    if frame.key != params._frame_key:
+        raise ValidationError("CompactDvoFrame was prepared with other pyramid, depth-range or "
+                              "selection parameters")
+    return _pyramid(frame.intensity, frame.depth, frame.intrinsics, params)
 
 
 def _as_dvo_frame(frame: Any, intrinsics: CameraIntrinsics | None, params: DvoParams,
