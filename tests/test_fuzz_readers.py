@@ -77,19 +77,24 @@ def _png(path: Path, shape=(8, 8, 3), dtype=np.uint8) -> None:
 
 def _text_reader(name: str) -> Callable[[Path], object]:
     from recordings.pursuit_truth import read_pursuit_truth
+    from recordings.redwood import read_open3d_intrinsics, read_redwood_log
     from recordings.tum import read_tum_trajectory
     from recordings.video import read_timestamps
 
     return {"groundtruth.txt": read_tum_trajectory, "truth.csv": read_pursuit_truth,
-            "a.timestamps.txt": read_timestamps}[name]
+            "a.timestamps.txt": read_timestamps, "trajectory.log": read_redwood_log,
+            "camera.json": read_open3d_intrinsics}[name]
 
 
-@pytest.mark.parametrize("name", ["groundtruth.txt", "truth.csv", "a.timestamps.txt"],
-                         ids=["tum_trajectory", "pursuit_truth", "video_time_stamps"])
+@pytest.mark.parametrize("name", ["groundtruth.txt", "truth.csv", "a.timestamps.txt",
+                                  "trajectory.log", "camera.json"],
+                         ids=["tum_trajectory", "pursuit_truth", "video_time_stamps",
+                              "redwood_log", "open3d_intrinsics"])
 @SETTINGS
 @given(data=ANY)
 def test_one_file_text_readers(name, data):
-    """TUM trajectories, pursuit truth CSV and video time stamps: one file each."""
+    """TUM trajectories, pursuit truth CSV, video time stamps, Redwood ``.log`` trajectories
+    and Open3D intrinsics JSON: one file each."""
     with _folder() as d:
         (d / name).write_bytes(data)
         _typed_or_testbed_error(lambda: _text_reader(name)(d / name))
