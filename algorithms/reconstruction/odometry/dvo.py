@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 from algorithms.errors import ValidationError
 from algorithms.geometry import transform_from_twist
 from algorithms.reconstruction.odometry.frames import DvoFrame, _as_dvo_frame, _Level
-from algorithms.reconstruction.odometry.params import DvoParams, DvoResiduals
+from algorithms.reconstruction.odometry.params import DvoParams
 from algorithms.reconstruction.odometry.result import OdometryResult
 from algorithms.results import FitFailure
 from algorithms.types import CameraIntrinsics, Pose, RGBDFrame
@@ -82,15 +82,22 @@ _EM_RELATIVE_TOL = 1e-3
 
 @dataclass
 class _Eval:
-    """Residuals and Jacobian ingredients at one estimate (M valid correspondences)."""
+    """Residuals and Jacobian ingredients at one estimate (M valid correspondences).
+
+    ``r[k]`` is the (M,) residual of channel ``names[k]`` and ``g[k]`` its (3, M) derivative
+    with respect to the warped point ``q``.
+    """
 
     count: int
     q: NDArray         # (3, M) warped points
-    r_i: NDArray       # (M,)
-    r_z: NDArray | None
-    g_i: NDArray       # (3, M) d r_I / d q
-    g_z: NDArray | None
     sel: NDArray       # (M,) indices into the level's source points
+    names: tuple[str, ...]
+    r: list[NDArray]
+    g: list[NDArray]
+
+    def channel(self, name: str) -> NDArray | None:
+        """The residual of channel ``name``, None when it is not stacked."""
+        return self.r[self.names.index(name)] if name in self.names else None
 
 
 #: Columns of the remap maps: OpenCV's remap wants both map dimensions below 32767.
@@ -99,12 +106,12 @@ _REMAP_COLUMNS = 1024
 
 def _sample(image: NDArray[np.float32], u: NDArray[np.float32],
             v: NDArray[np.float32]) -> NDArray[np.float32]:
-    """Bilinear samples of a (H, W, 3) image at (u, v), as a (3, M) array.
+    """Bilinear samples of a (H, W, C) image at (u, v), as a (C, M) array.
 
     OpenCV 5.1's ``remap`` with float maps interpolates 1-, 3- and 4-channel float images
     exactly, but rounds the coordinates of 2-, 5- and 6-channel images to 1/32 pixel (measured),
-    which turns the cost into a staircase and stalls Gauss-Newton; hence two 3-channel lookups.
-    It touches all four neighbours, so a missing (NaN) neighbour gives NaN.
+    which turns the cost into a staircase and stalls Gauss-Newton; hence 3- and 4-channel
+    lookups only. It touches all four neighbours, so a missing (NaN) neighbour gives NaN.
     """
     m = u.size
     if m == 0:
@@ -118,8 +125,14 @@ def _sample(image: NDArray[np.float32], u: NDArray[np.float32],
     return np.ascontiguousarray(out.reshape(rows * _REMAP_COLUMNS, -1)[:m].T)
 
 
-def _evaluate(src: _Level, tgt: _Level, g: NDArray, params: DvoParams, use_depth: bool) -> _Eval:
+def _keep(k: NDArray, *arrays: NDArray) -> list[NDArray]:
+    """Columns (last axis) ``k`` of each array."""
+    return [np.take(a, k, axis=-1) for a in arrays]
+
+
+def _evaluate(src: _Level, tgt: _Level, g: NDArray, params: DvoParams) -> _Eval:
     """Warp the source points by ``g``, sample the target and form residuals and gradients."""
+    names = params.residuals.channels
     r = g[:3, :3].astype(np.float32)
     t = g[:3, 3].astype(np.float32)
     # 3x3 times 3xN without BLAS: OpenBLAS threads stall on a busy 2-core machine
@@ -141,8 +154,9 @@ def _evaluate(src: _Level, tgt: _Level, g: NDArray, params: DvoParams, use_depth
         ok &= v < tgt.height - 1
     sel = np.flatnonzero(ok)
     us, vs = np.take(u, sel), np.take(v, sel)
-    val = _sample(tgt.lookup_i, us, vs)             # (3, M): I, dI/du, dI/dv
-    if use_depth:
+    val = _sample(tgt.lookup_i, us, vs) if "intensity" in names else None  # I, dI/du, dI/dv
+    zval = nval = None
+    if params.residuals.geometric:
         zval = _sample(tgt.lookup_z, us, vs)        # (3, M): Z, dZ/du, dZ/dv
         izs = np.take(iz, sel)
         gap = zval[0] - np.take(q[2], sel)
@@ -158,21 +172,38 @@ def _evaluate(src: _Level, tgt: _Level, g: NDArray, params: DvoParams, use_depth
             slope = np.float32(params.max_depth_slope)
             keep &= np.abs(zval[1]) * izs <= slope / fx
             keep &= np.abs(zval[2]) * izs <= slope / fy
+        if "plane" in names:
+            assert tgt.lookup_n is not None       # prepared with the plane term (frame key)
+            nval = _sample(tgt.lookup_n, us, vs)    # (4, M): n, n . P
+            keep &= np.isfinite(nval[3])
         if not keep.all():
             k = np.flatnonzero(keep)
             sel = np.take(sel, k)
-            val = np.take(val, k, axis=1)
             zval = np.take(zval, k, axis=1)
+            if val is not None:
+                val = np.take(val, k, axis=1)
+            if nval is not None:
+                nval = np.take(nval, k, axis=1)
     q = np.take(q, sel, axis=1)
     iz = np.take(iz, sel)
-    r_i = val[0] - np.take(src.intensity, sel)
-    g_i = _projected_gradient(val[1], val[2], q, iz, fx, fy)
-    if not use_depth:
-        return _Eval(sel.size, q, r_i, None, g_i, None, sel)
-    r_z = zval[0] - q[2]
-    g_z = _projected_gradient(zval[1], zval[2], q, iz, fx, fy)
-    g_z[2] -= np.float32(1.0)                      # d(-q_z)/dq
-    return _Eval(sel.size, q, r_i, r_z, g_i, g_z, sel)
+    rs: list[NDArray] = []
+    gs: list[NDArray] = []
+    for name in names:
+        if name == "intensity":
+            assert val is not None
+            rs.append(val[0] - np.take(src.intensity, sel))
+            gs.append(_projected_gradient(val[1], val[2], q, iz, fx, fy))
+        elif name == "depth":
+            assert zval is not None
+            rs.append(zval[0] - q[2])
+            g_z = _projected_gradient(zval[1], zval[2], q, iz, fx, fy)
+            g_z[2] -= np.float32(1.0)                      # d(-q_z)/dq
+            gs.append(g_z)
+        else:                                              # plane: n . q - n . P'
+            assert nval is not None
+            rs.append(np.einsum("in,in->n", nval[:3], q) - nval[3])
+            gs.append(np.ascontiguousarray(nval[:3]))
+    return _Eval(sel.size, q, sel, names, rs, gs)
 
 
 def _projected_gradient(du: NDArray, dv: NDArray, q: NDArray, iz: NDArray,
@@ -189,25 +220,25 @@ def _projected_gradient(du: NDArray, dv: NDArray, q: NDArray, iz: NDArray,
     return out
 
 
-def _scale_floor(use_depth: bool) -> NDArray:
-    if use_depth:
-        return np.array([_MIN_INTENSITY_VAR, _MIN_DEPTH_VAR_M2])
-    return np.array([_MIN_INTENSITY_VAR])
+def _scale_floor(names: tuple[str, ...]) -> NDArray:
+    """Diagonal floor of ``Sigma_r``, per channel."""
+    return np.array([_MIN_INTENSITY_VAR if n == "intensity" else _MIN_DEPTH_VAR_M2
+                     for n in names])
 
 
 def _stack(ev: _Eval) -> NDArray:
     """Residuals as (d, M) float32."""
-    if ev.r_z is None:
-        return ev.r_i[None, :]
-    return np.stack([ev.r_i, ev.r_z])
+    return ev.r[0][None, :] if len(ev.r) == 1 else np.stack(ev.r)
 
 
 def _mahalanobis(res: NDArray, prec: NDArray) -> NDArray:
     if res.shape[0] == 1:
         return res[0] * res[0] * np.float32(prec[0, 0])
-    a, b, c = (np.float32(prec[0, 0]), np.float32(prec[0, 1]), np.float32(prec[1, 1]))
-    r0, r1 = res[0], res[1]
-    return r0 * (a * r0 + np.float32(2.0) * b * r1) + c * r1 * r1
+    if res.shape[0] == 2:
+        a, b, c = (np.float32(prec[0, 0]), np.float32(prec[0, 1]), np.float32(prec[1, 1]))
+        r0, r1 = res[0], res[1]
+        return r0 * (a * r0 + np.float32(2.0) * b * r1) + c * r1 * r1
+    return np.einsum("in,in->n", res, prec.astype(np.float32) @ res)
 
 
 def _t_weights(delta: NDArray, dof: float) -> NDArray:
@@ -266,21 +297,25 @@ def _normal_equations(ev: _Eval, w: NDArray, scale: NDArray) -> tuple[NDArray, N
     """``H = sum w J^T Sigma^-1 J`` and ``b = sum w J^T Sigma^-1 r`` (float64).
 
     The residuals are whitened, ``Sigma^-1 = U^T U`` with U upper triangular, so every
-    correspondence gives ``d`` rows ``sqrt(w) U J`` (one per residual), and the weighted,
-    whitened Jacobian and residual are stacked as one (7, d M) array whose Gram matrix holds
-    ``H`` and ``b``.
+    correspondence gives ``d`` rows ``sqrt(w) U J`` (one per residual: row k combines the
+    residuals ``j >= k`` with weights ``U[k, j]``), and the weighted, whitened Jacobian and
+    residual are stacked as one (7, d M) array whose Gram matrix holds ``H`` and ``b``.
     """
     u = np.linalg.cholesky(np.linalg.inv(scale)).T.astype(np.float32)
     sw = np.sqrt(w)
     m = ev.count
     q = ev.q
-    parts: list[tuple[NDArray, NDArray, NDArray]]
-    if ev.g_z is None or ev.r_z is None:        # both set with the depth term, else both None
-        parts = [(ev.g_i, ev.r_i, u[0, 0] * sw)]
-    else:
-        # row 1 of U r: u00 r_I + u01 r_Z; row 2: u11 r_Z
-        parts = [(u[0, 0] * ev.g_i + u[0, 1] * ev.g_z, u[0, 0] * ev.r_i + u[0, 1] * ev.r_z, sw),
-                 (ev.g_z, ev.r_z, u[1, 1] * sw)]
+    d = len(ev.r)
+    parts: list[tuple[NDArray, NDArray, NDArray]] = []
+    for k in range(d):
+        if d == 1:
+            parts.append((ev.g[0], ev.r[0], u[0, 0] * sw))
+        elif k == d - 1:
+            parts.append((ev.g[k], ev.r[k], u[k, k] * sw))
+        else:
+            a = sum(u[k, j] * ev.g[j] for j in range(k, d))
+            r = sum(u[k, j] * ev.r[j] for j in range(k, d))
+            parts.append((a, r, sw))
     aug = np.empty((7, m * len(parts)), np.float32)
     for k, (a, r, scale_k) in enumerate(parts):
         cols = slice(k * m, (k + 1) * m)
@@ -316,16 +351,15 @@ class _LevelOutcome:
     points: int
 
 
-def _run_level(src: _Level, tgt: _Level, g: NDArray, params: DvoParams,
-               use_depth: bool) -> _LevelOutcome:
-    floor = _scale_floor(use_depth)
+def _run_level(src: _Level, tgt: _Level, g: NDArray, params: DvoParams) -> _LevelOutcome:
+    floor = _scale_floor(params.residuals.channels)
     scale = None                       # DVO: unit weights on a level's first iteration
     best_nll = math.inf
     prev: tuple[NDArray, _Accepted] | None = None   # g and the last accepted estimate
     iterations = 0
     reason = "iteration limit"
     for _ in range(params.max_iterations_per_level):
-        ev = _evaluate(src, tgt, g, params, use_depth)
+        ev = _evaluate(src, tgt, g, params)
         if ev.count < params.min_constraints:
             reason = "too few constraints"
             if prev is not None:
@@ -407,7 +441,6 @@ def dvo_odometry(source: RGBDFrame | DvoFrame | tuple[NDArray, NDArray],
         raise ValidationError(f"source and target intrinsics differ ({src.intrinsics} vs "
                               f"{tgt.intrinsics}); DVO assumes one camera")
     g = _initial_transform(init)
-    use_depth = params.residuals is DvoResiduals.INTENSITY_DEPTH
     finest = src.levels[params.last_level]
     if finest.points.shape[1] < params.min_constraints:
         return FitFailure(
@@ -419,7 +452,7 @@ def dvo_odometry(source: RGBDFrame | DvoFrame | tuple[NDArray, NDArray],
     # the finest level that accepted an estimate (normally last_level), and that estimate
     finest_run: tuple[_LevelOutcome, _Accepted] | None = None
     for level in range(params.first_level, params.last_level - 1, -1):
-        out = _run_level(src.levels[level], tgt.levels[level], g, params, use_depth)
+        out = _run_level(src.levels[level], tgt.levels[level], g, params)
         g = out.g
         total_iterations += out.iterations
         if out.accepted is not None:
@@ -441,18 +474,22 @@ def dvo_odometry(source: RGBDFrame | DvoFrame | tuple[NDArray, NDArray],
     ev = accepted.ev
     converged = (last.accepted is not None
                  and last.reason in ("increment below precision", "likelihood increased"))
-    r_i = ev.r_i.astype(np.float64)
-    rz = (float(np.sqrt(np.mean(ev.r_z.astype(np.float64) ** 2))) if ev.r_z is not None
-          else math.nan)
+    r_i = ev.channel("intensity")
+    r_g = ev.channel("depth")
+    r_g = ev.channel("plane") if r_g is None else r_g
+
+    def rms(x: NDArray | None) -> float:
+        return math.nan if x is None else float(np.sqrt(np.mean(x.astype(np.float64) ** 2)))
+
     return OdometryResult(
         target_from_source=_orthonormalize(g),
         covariance=covariance,
         iterations=total_iterations,
-        residual_rms=float(np.sqrt(np.mean(r_i * r_i))),
+        residual_rms=rms(r_i),
         valid_fraction=ev.count / max(1, outcome.points),
         converged=bool(converged),
         reason=last.reason,
-        depth_residual_rms_m=rz,
+        depth_residual_rms_m=rms(r_g),
         residual_scale=accepted.scale,
         engine="dvo",
     )
@@ -487,12 +524,11 @@ class ResidualImages:
 
     Attributes
     ----------
-    intensity, depth_m, weight : (H_l, W_l) float32 ndarray
-        ``r_I``, ``r_Z`` and the t-distribution weight at each source pixel; NaN where the
-        pixel gives no valid correspondence (``depth_m`` is NaN everywhere without the depth
-        term).
-    scale : (2, 2) or (1, 1) float64 ndarray
-        ``Sigma_r`` estimated by EM at this estimate.
+    intensity, depth_m, plane_m, weight : (H_l, W_l) float32 ndarray
+        ``r_I``, ``r_Z``, ``r_P`` and the t-distribution weight at each source pixel; NaN
+        where the pixel gives no valid correspondence or the residual is not stacked.
+    scale : (d, d) float64 ndarray
+        ``Sigma_r`` estimated by EM at this estimate (order of ``DvoResiduals.channels``).
     level : int
     """
 
@@ -501,6 +537,7 @@ class ResidualImages:
     weight: NDArray[np.float32]
     scale: NDArray[np.float64]
     level: int
+    plane_m: NDArray[np.float32] | None = None
 
 
 def dvo_residual_images(source: RGBDFrame | DvoFrame | tuple[NDArray, NDArray],
@@ -532,22 +569,22 @@ def dvo_residual_images(source: RGBDFrame | DvoFrame | tuple[NDArray, NDArray],
     level = params.last_level if level is None else level
     if level not in src.levels:
         raise ValidationError(f"level: expected one of {sorted(src.levels)}, got {level!r}")
-    use_depth = params.residuals is DvoResiduals.INTENSITY_DEPTH
     g = np.array(target_from_source, dtype=np.float64)
-    ev = _evaluate(src.levels[level], tgt.levels[level], g, params, use_depth)
+    ev = _evaluate(src.levels[level], tgt.levels[level], g, params)
     lv = src.levels[level]
     shape = (lv.height, lv.width)
-    out_i = np.full(shape, np.nan, np.float32)
-    out_z = np.full(shape, np.nan, np.float32)
-    out_w = np.full(shape, np.nan, np.float32)
+    images = {name: np.full(shape, np.nan, np.float32)
+              for name in ("intensity", "depth", "plane", "weight")}
+    d = len(ev.names)
     if ev.count == 0:
-        return ResidualImages(out_i, out_z, out_w, np.full((2, 2), np.nan), level)
+        return ResidualImages(images["intensity"], images["depth"], images["weight"],
+                              np.full((d, d), np.nan), level, images["plane"])
     res = _stack(ev)
     em = dataclasses.replace(params, scale_em_iterations=em_iterations)
-    scale, w, _ = _estimate_scale(res, None, em, _scale_floor(use_depth))
+    scale, w, _ = _estimate_scale(res, None, em, _scale_floor(ev.names))
     pix = lv.pixel_index[ev.sel]
-    out_i.ravel()[pix] = ev.r_i
-    if ev.r_z is not None:
-        out_z.ravel()[pix] = ev.r_z
-    out_w.ravel()[pix] = w
-    return ResidualImages(out_i, out_z, out_w, scale, level)
+    for name, r in zip(ev.names, ev.r):
+        images[name].ravel()[pix] = r
+    images["weight"].ravel()[pix] = w
+    return ResidualImages(images["intensity"], images["depth"], images["weight"], scale, level,
+                          images["plane"])

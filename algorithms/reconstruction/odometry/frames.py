@@ -71,6 +71,9 @@ class _Level:
     # target role: (H, W, 3) images [I, dI/du, dI/dv] and [Z, dZ/du, dZ/dv], Z = NaN if missing
     lookup_i: NDArray[np.float32]
     lookup_z: NDArray[np.float32]
+    # with the point-to-plane term: (H, W, 4) [n_x, n_y, n_z, n . P], unit normals facing the
+    # camera, NaN where a neighbour lacks depth; None otherwise
+    lookup_n: NDArray[np.float32] | None
     # source role: selected pixels with valid depth
     points: NDArray[np.float32]         # (3, N) camera-frame points
     intensity: NDArray[np.float32]      # (N,) I(x)
@@ -233,7 +236,38 @@ def _make_level(img: NDArray[np.float32], z: NDArray[np.float32], level: int,
     pts[2] = zs
     dz = zs - np.float32(_NGUYEN_Z0_M)
     sigma_z = np.float32(_NGUYEN_A_M) + np.float32(_NGUYEN_B_PER_M) * dz * dz
-    return _Level(w, h, fx, fy, cx, cy, lookup_i, lookup_z, pts, img.ravel()[idx], sigma_z, idx)
+    lookup_n = _plane_lookup(z, fx, fy, cx, cy) if "plane" in params.residuals.channels else None
+    return _Level(w, h, fx, fy, cx, cy, lookup_i, lookup_z, lookup_n, pts, img.ravel()[idx],
+                  sigma_z, idx)
+
+
+def _plane_lookup(z: NDArray[np.float32], fx: float, fy: float, cx: float, cy: float
+                  ) -> NDArray[np.float32]:
+    """Tangent planes of the depth image: unit normals ``n`` (facing the camera) and ``n . P``.
+
+    ``n = dP/du x dP/dv`` from central differences of the back-projected points (KinectFusion's
+    normal map); NaN where a neighbour is missing, on the border, or the cross product vanishes.
+    """
+    h, w = z.shape
+    u = (np.arange(w, dtype=np.float32) - np.float32(cx)) * np.float32(1.0 / fx)
+    v = (np.arange(h, dtype=np.float32) - np.float32(cy)) * np.float32(1.0 / fy)
+    pts = np.empty((h, w, 3), np.float32)
+    pts[..., 0] = u[None, :] * z
+    pts[..., 1] = v[:, None] * z
+    pts[..., 2] = z
+    du = np.full_like(pts, np.nan)
+    dv = np.full_like(pts, np.nan)
+    du[:, 1:-1] = pts[:, 2:] - pts[:, :-2]
+    dv[1:-1] = pts[2:] - pts[:-2]
+    n = np.cross(du, dv)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        d = np.sum(n * pts, axis=-1)
+        flip = d > 0                         # make every normal face the camera (n . P < 0)
+    n[flip] *= -1
+    d[flip] *= -1
+    out = np.concatenate([n, d[..., None]], axis=-1).astype(np.float32)
+    return np.ascontiguousarray(out)
 
 
 @dataclass(frozen=True, eq=False)

@@ -26,11 +26,35 @@ class DvoResiduals(enum.StrEnum):
 
     ``INTENSITY`` is the photometric residual alone, Eq. 6.6 with a univariate t-distribution
     (Kerl et al. ICRA 2013); ``INTENSITY_DEPTH`` adds the depth residual, Eq. 6.7, as DVO-SLAM
-    does (Kerl et al. IROS 2013).
+    does (Kerl et al. IROS 2013). The ``PLANE`` variants add the geometric point-to-plane
+    residual ``r_P = n'(x') . (G p - P'(x'))`` (the warped point's distance to the target's
+    tangent plane, the ICP term of KinectFusion and ElasticFusion): ``INTENSITY_DEPTH_PLANE``
+    beside both, ``INTENSITY_PLANE`` instead of the depth term (ElasticFusion's pair), and
+    ``DEPTH_PLANE`` without the photometric term, for colour that is misregistered against
+    depth or missing. Every residual enters one multivariate t-distribution whose scale matrix
+    EM re-estimates on every iteration, so the terms weight themselves by their spread, as
+    DVO-SLAM weights its two (a blurred or shifted colour image widens ``sigma_I`` and so
+    lowers the photometric weight); the testbed's addition, not the chapter's.
     """
 
     INTENSITY = "intensity"
     INTENSITY_DEPTH = "intensity_depth"
+    INTENSITY_DEPTH_PLANE = "intensity_depth_plane"
+    INTENSITY_PLANE = "intensity_plane"
+    DEPTH_PLANE = "depth_plane"
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """The stacked residuals in order, of ``"intensity"``, ``"depth"``, ``"plane"``."""
+        return {"intensity": ("intensity",), "intensity_depth": ("intensity", "depth"),
+                "intensity_depth_plane": ("intensity", "depth", "plane"),
+                "intensity_plane": ("intensity", "plane"),
+                "depth_plane": ("depth", "plane")}[self.value]
+
+    @property
+    def geometric(self) -> bool:
+        """A depth or plane residual is stacked (the target's depth is sampled)."""
+        return self is not DvoResiduals.INTENSITY
 
 
 def _is_int(v: Any) -> bool:
@@ -79,7 +103,8 @@ class DvoParams:
         Degrees of freedom ``nu`` of the t-distribution (dissertation Eq. 6.8 and DVO: 5);
         ``inf`` gives unit weights (plain Gaussian least squares, DVO ``UseWeighting=false``).
     residuals : DvoResiduals
-        Photometric only, or photometric and depth (dissertation 6.2.1 / DVO-SLAM: both).
+        Photometric only, or photometric and depth (dissertation 6.2.1 / DVO-SLAM: both,
+        the default), or with the point-to-plane term (:class:`DvoResiduals`).
     scale_em_iterations : int
         EM iterations at most (E step: weights, M step: ``Sigma_r``) per Gauss-Newton
         iteration, started from the last ``Sigma_r``; they stop early once ``Sigma_r`` changes
@@ -156,4 +181,5 @@ class DvoParams:
     def _frame_key(self) -> tuple:
         """The fields a :class:`DvoFrame` depends on."""
         return (self.first_level, self.last_level, self.min_depth_m, self.max_depth_m,
-                self.intensity_gradient_threshold, self.depth_gradient_threshold)
+                self.intensity_gradient_threshold, self.depth_gradient_threshold,
+                "plane" in self.residuals.channels)

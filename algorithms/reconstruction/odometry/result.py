@@ -40,8 +40,8 @@ class OdometryResult:
         report its count).
     residual_rms : float
         DVO: RMS of the photometric residual ``r_I`` (intensity in [0, 1]) over the valid
-        correspondences at the solution; Open3D tensor: its ``inlier_rmse``; NaN where the
-        engine reports none (Open3D legacy).
+        correspondences at the solution (NaN without the photometric term); Open3D tensor: its
+        ``inlier_rmse``; NaN where the engine reports none (Open3D legacy).
     valid_fraction : float
         Share of the source points (selected pixels with valid depth at the finest level) that
         gave a valid correspondence at the solution; Open3D: correspondences over the source's
@@ -53,9 +53,10 @@ class OdometryResult:
         How the finest level stopped (``"increment below precision"``, ``"likelihood
         increased"``, ``"iteration limit"``, ``"too few constraints"``), or the engine's note.
     depth_residual_rms_m : float
-        DVO with the depth term: RMS of ``r_Z`` in metres; NaN otherwise.
-    residual_scale : (2, 2) or (1, 1) float64 ndarray or None
-        DVO's final scale matrix ``Sigma_r`` (intensity first).
+        DVO with the depth term: RMS of ``r_Z`` in metres; with the point-to-plane term but
+        no depth term, of ``r_P``; NaN otherwise.
+    residual_scale : (d, d) float64 ndarray or None
+        DVO's final scale matrix ``Sigma_r``, in the order of ``DvoResiduals.channels``.
     engine : str
         ``"dvo"`` or ``"open3d-<method>"``.
     """

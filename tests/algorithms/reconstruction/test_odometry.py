@@ -517,3 +517,62 @@ def test_open3d_engine_runs_the_same_pipeline():
 def test_empty_sequence_is_refused():
     with pytest.raises(ValidationError, match="empty"):
         track_sequence([])
+
+
+# --------------------------------------------------------------------------------------------
+# the point-to-plane term
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("residuals", ["intensity_depth_plane", "intensity_plane",
+                                       "depth_plane"])
+def test_plane_term_recovers_the_known_motion(residuals):
+    a, b = _synthetic()
+    params = DvoParams(residuals=residuals)
+    res = dvo_odometry(a, b, params=params)
+    t_mm, r_deg = _errors(res.target_from_source, TRUE_T)
+    assert t_mm < 0.3 and r_deg < 0.02, (residuals, t_mm, r_deg)
+    d = len(DvoResiduals(residuals).channels)
+    assert res.converged and res.residual_scale.shape == (d, d)
+    assert np.all(np.linalg.eigvalsh(res.covariance) > 0)
+    assert math.isnan(res.residual_rms) == (residuals == "depth_plane")
+    assert res.depth_residual_rms_m < 0.005
+
+
+def test_plane_lookup_holds_the_planes_of_the_scene():
+    """The far wall of the synthetic room is the plane z = 2.6 in camera 0: normal (0, 0, -1)
+    facing the camera, n . P = -2.6."""
+    a, _ = _synthetic()
+    frame = prepare_frame(a, params=DvoParams(residuals="depth_plane"))
+    lv = frame.levels[1]
+    n = lv.lookup_n
+    assert n is not None and n.shape == (lv.height, lv.width, 4)
+    centre = n[lv.height // 2 - 30, lv.width // 2 + 60]        # far wall, beside the box
+    np.testing.assert_allclose(centre, [0, 0, -1, -2.6], atol=1e-4)
+    ok = np.isfinite(n[..., 3])
+    np.testing.assert_allclose(np.linalg.norm(n[ok][:, :3], axis=1), 1.0, atol=1e-5)
+    assert np.all(n[ok][:, 3] < 0)                             # every normal faces the camera
+    assert prepare_frame(a).levels[1].lookup_n is None          # not built without the term
+
+
+def test_geometric_terms_ignore_colour_shifted_against_depth():
+    a, b = _synthetic()
+    shift = np.float32([[1, 0, 6], [0, 1, 3]])
+    moved = RGBDFrame(b.t_s, cv2.warpAffine(b.rgb, shift, (K.width, K.height),
+                                            borderMode=cv2.BORDER_REPLICATE), b.depth_m, K)
+    geo = DvoParams(residuals="depth_plane")
+    np.testing.assert_allclose(dvo_odometry(a, moved, params=geo).target_from_source,
+                               dvo_odometry(a, b, params=geo).target_from_source, atol=1e-9)
+    # with the photometric term the shifted colour pulls the estimate away
+    photo = _errors(dvo_odometry(a, moved).target_from_source, TRUE_T)[0]
+    assert _errors(dvo_odometry(a, moved, params=geo).target_from_source, TRUE_T)[0] < photo
+
+
+def test_residual_images_hold_the_plane_residual():
+    a, b = _synthetic()
+    params = DvoParams(residuals="intensity_depth_plane")
+    img = dvo_residual_images(a, b, TRUE_T, params=params)
+    assert img.plane_m is not None and img.scale.shape == (3, 3)
+    ok = np.isfinite(img.plane_m)
+    assert ok.mean() > 0.5 and np.median(np.abs(img.plane_m[ok])) < 1e-3
+    assert np.all(np.isnan(dvo_residual_images(a, b, TRUE_T).plane_m))
