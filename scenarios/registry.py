@@ -68,6 +68,7 @@ RUNNERS: dict[str, RunnerEntry] = {
                                       Family.SEGMENTATION),
     "fruit_segment_real": RunnerEntry("scenarios.runners.fruit_segment_real:run",
                                       Family.SEGMENTATION),
+    "rgbd_loop": RunnerEntry("scenarios.runners.rgbd_loop:run", Family.RECONSTRUCTION),
     "field_mock": RunnerEntry("scenarios.runners.field_mock:run", Family.RECONSTRUCTION),
     "ellipsoid_robustness": RunnerEntry("scenarios.runners.ellipsoid_robustness:run",
                                         Family.RECONSTRUCTION),

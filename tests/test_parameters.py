@@ -27,6 +27,7 @@ SIGNED = {
     "MethodBParams": {"tau"},                   # a blob's sigma threshold (5.2.4), may be < 0
     "PursueConfig": {"navdata_offset_s"},       # a clock offset
     "OrbitConfig": {"height_m", "sweep_deg", "target_height_m"},  # heights and a direction
+    "LoopPathConfig": {"height_m", "target_height_m", "start_deg"},  # heights and a direction
     "ArDroneParams": {"camera_pos_m"},          # a position in the body frame
     "DepthNoiseParams": {"axial_z0_m"},         # the offset of the axial noise model
     "FlameParams": {"base_uv"},                 # image coordinates (may start off-frame)

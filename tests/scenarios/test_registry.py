@@ -13,6 +13,8 @@ from scenarios.runner import resolve_config, run_scenario
 #: per-runner overrides that make a run small enough for the default test suite
 SMALL = {
     "rgbd_orbit": ["camera.width=160", "camera.height=120", "orbit.frames=5"],
+    "rgbd_loop": ["camera.width=160", "camera.height=120", "path.duration_s=2.4",
+                  "path.laps=0.25"],
     "pursuit": ["flight.duration_s=0.6", "sample_frames=2"],
     "pursuit_fit": ["training_seeds=[1001]", "noise_levels=[0.1]", "flight.duration_s=2",
                     "max_iterations=1"],
@@ -61,6 +63,7 @@ SMALL = {
 #: run (the slow tests assert those, out of sample)
 PASSED_AT_SMALL_SIZE = {
     "rgbd_orbit": True,            # the recording reproduces poses, depth and colour
+    "rgbd_loop": True,             # written, tracked without failure, loops do no harm
     "pursuit": True,               # the flight's recording reads back; no crash
     "pursuit_fit": None,
     "pursuit_localization": None,

@@ -1,0 +1,284 @@
+"""``rgbd-loop``: a long simulated RGB-D loop, tracked with and without loop closure.
+
+Source: :mod:`sim.orbit_scene` (the ``rgbd-orbit`` table-top), the camera flown around it for
+``path.laps`` laps in ``path.duration_s`` with its radius and height varying
+(:func:`loop_poses`), colour rendered, depth through the structured-light noise model of
+:mod:`sim.depth_noise` (Carmine 1.09 noise, Kinect v1 range to ``noise.max_range_m``). The
+frames are written as a TUM RGB-D folder while they are rendered, and every tracking run
+streams them back from it: no run holds the sequence in memory.
+
+Tracking (:func:`algorithms.reconstruction.odometry.track_sequence`, DVO-SLAM): the configured
+tracker with loop closure (default), the same with ``loop_closure_candidates = 0`` (edges to
+the recent window only, the tracker before loop closure) and the bare chain of keyframe
+odometry edges. Metrics: ATE RMSE (SE(3)-aligned, as ``evo_ape --align``) and the end-point
+drift (unaligned, all runs start at the true first pose) of each; keyframes, edges by kind,
+graph optimisations, bytes the keyframe store holds; timings.
+
+The issue's goal: ATE <= 5 mm on a 60 s simulated loop with loop closure, and the drift
+without it shown beside.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from algorithms.checks import NON_NEGATIVE, POSITIVE, validated
+from algorithms.reconstruction.odometry import CameraTrackingParams, track_sequence
+from algorithms.trajectory_metrics import trajectory_errors
+from algorithms.types import Pose, RGBDFrame, Trajectory
+from recordings.tum import DEFAULT_DEPTH_SCALE, TumRgbdSequence, write_tum_rgbd
+from scenarios.config import ConfigError
+from scenarios.runner import RunContext, RunOutcome, save_figure
+from scenarios.runners.rgbd_orbit import CameraConfig, SceneConfig
+
+__all__ = ["LoopPathConfig", "RgbdLoopConfig", "loop_poses", "run"]
+
+
+@dataclass(frozen=True, kw_only=True)
+@validated(duration_s=POSITIVE, fps=POSITIVE, laps=POSITIVE, radius_m=POSITIVE,
+           radius_wobble_m=NON_NEGATIVE, height_wobble_m=NON_NEGATIVE,
+           wobble_cycles=NON_NEGATIVE)
+class LoopPathConfig:
+    """The camera path: ``laps`` laps around the scene in ``duration_s`` at ``fps``.
+
+    The radius and height vary by ``radius_wobble_m`` and ``height_wobble_m`` over
+    ``wobble_cycles`` periods per lap, so that the path is not a flat circle and the laps do
+    not retrace each other exactly; the camera always looks at the scene centre. 10 fps (every
+    third frame of a 30 fps sensor) keeps a 60 s loop at 600 frames.
+    """
+
+    duration_s: float = 60.0
+    fps: float = 10.0
+    laps: float = 1.15
+    radius_m: float = 1.2
+    height_m: float = 0.8
+    target_height_m: float = 0.1
+    radius_wobble_m: float = 0.15
+    height_wobble_m: float = 0.15
+    wobble_cycles: float = 3.0
+    start_deg: float = 20.0
+
+
+@dataclass(frozen=True, kw_only=True)
+@validated(max_range_m=POSITIVE)
+class LoopNoiseConfig:
+    """Depth noise: the Carmine model of :mod:`sim.depth_noise`, range up to ``max_range_m``.
+
+    4 m: a Kinect v1 / Carmine used at room scale (the mock field's 1.4 m is the Carmine 1.09
+    near mode of 6.3.1). ``enabled: false`` keeps the exact rendered depth.
+    """
+
+    enabled: bool = True
+    max_range_m: float = 4.0
+
+
+@dataclass(frozen=True, kw_only=True)
+@validated(ate_max_m=POSITIVE)
+class LoopGoalsConfig:
+    """The issue's bar: ATE with loop closure at most ``ate_max_m`` (5 mm)."""
+
+    ate_max_m: float = 0.005
+
+
+@dataclass(frozen=True, kw_only=True)
+@validated(depth_scale=POSITIVE)
+class RgbdLoopConfig:
+    """Configuration of the ``rgbd_loop`` runner."""
+
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    path: LoopPathConfig = field(default_factory=LoopPathConfig)
+    scene: SceneConfig = field(default_factory=lambda: SceneConfig(objects=8))
+    noise: LoopNoiseConfig = field(default_factory=LoopNoiseConfig)
+    tracking: CameraTrackingParams = field(default_factory=CameraTrackingParams)
+    goals: LoopGoalsConfig = field(default_factory=LoopGoalsConfig)
+    depth_scale: float = DEFAULT_DEPTH_SCALE
+
+    def __post_init__(self) -> None:
+        if self.path.radius_wobble_m >= self.path.radius_m:
+            raise ConfigError(f"path.radius_wobble_m ({self.path.radius_wobble_m}) must be below "
+                              f"path.radius_m ({self.path.radius_m})")
+        if self.frames < 2:
+            raise ConfigError(f"path: {self.frames} frames (duration_s x fps); expected at "
+                              "least 2")
+
+    @property
+    def frames(self) -> int:
+        """Frames of the sequence, ``round(duration_s * fps)``."""
+        return int(round(self.path.duration_s * self.path.fps))
+
+
+def loop_poses(path: LoopPathConfig, frames: int) -> list[Pose]:
+    """Camera poses of :class:`LoopPathConfig`: around the centre, looking at it."""
+    from sim.orbit_scene import look_at
+
+    target = np.array([0.0, 0.0, path.target_height_m])
+    s = np.arange(frames) / frames                       # 0 .. 1 over the sequence
+    angle = math.radians(path.start_deg) + 2 * math.pi * path.laps * s
+    phase = 2 * math.pi * path.wobble_cycles * path.laps * s
+    radius = path.radius_m + path.radius_wobble_m * np.sin(phase)
+    height = path.height_m + path.height_wobble_m * np.sin(1.5 * phase + 0.7)
+    return [look_at([r * math.cos(a), r * math.sin(a), h], target)
+            for a, r, h in zip(angle, radius, height)]
+
+
+def _render(config: RgbdLoopConfig, ctx: RunContext, folder) -> tuple[Trajectory, int]:
+    """Render the loop into a TUM folder, frame by frame; the true trajectory."""
+    from sim.depth_noise import DepthNoiseParams, carmine_depth_noise
+    from sim.orbit_scene import OrbitSceneParams, build_orbit_scene
+    from sim.render import Renderer
+
+    cam = config.camera
+    n = config.frames
+    params = OrbitSceneParams(objects=config.scene.objects, spread_m=config.scene.spread_m,
+                              camera_fovy_deg=cam.fovy_deg, offscreen_size=(cam.width, cam.height))
+    scene = build_orbit_scene(params, ctx.rng(0))
+    noise_rng = ctx.rng(1)
+    noise = DepthNoiseParams(max_range_m=config.noise.max_range_m)
+    poses = loop_poses(config.path, n)
+    stamps = np.arange(n) / config.path.fps
+    truth = Trajectory.from_poses(stamps, poses)
+
+    def frames():
+        with Renderer(scene, cam.width, cam.height) as renderer:
+            for i, (t, pose) in enumerate(zip(stamps, poses)):
+                scene.place_camera_rig("rig", "rgbd", pose)
+                f = renderer.render("rgbd")
+                depth = f.depth_m
+                if config.noise.enabled:
+                    # the orbit scene has no thin parts: no label drops out as thin
+                    depth = carmine_depth_noise(depth, np.zeros_like(f.labels), noise_rng, noise)
+                ctx.progress(i + 1, n, "rendering")
+                yield RGBDFrame(float(t), f.rgb, depth, f.intrinsics)
+
+    written = write_tum_rgbd(folder, frames(), groundtruth=truth, depth_scale=config.depth_scale)
+    return truth, written
+
+
+def _track(folder, config: RgbdLoopConfig, params: CameraTrackingParams, truth: Trajectory,
+           ctx: RunContext, label: str) -> dict:
+    """Stream the recording through the tracker; errors of the graph and the chain."""
+    seq = TumRgbdSequence(folder, depth_scale=config.depth_scale)
+    n = len(seq)
+
+    def frames():
+        for i, f in enumerate(seq):
+            ctx.progress(i + 1, n, f"tracking ({label})")
+            yield f
+
+    t0 = time.perf_counter()
+    res = track_sequence(frames(), params=params, world_from_camera0=truth.pose(0).matrix)
+    elapsed = time.perf_counter() - t0
+    ctx.timings[f"tracking_{label.replace(' ', '_')}_s"] = elapsed
+    ctx.timings[f"tracking_{label.replace(' ', '_')}_s_per_frame"] = elapsed / max(n, 1)
+    out = {"keyframes": len(res.keyframes),
+           "edges": {k: sum(e.kind == k for e in res.edges)
+                     for k in ("odometry", "loop", "loop_closure")},
+           "failures": len(res.failures), "graph_optimisations": res.optimizations,
+           "keyframe_store_mb": res.keyframe_store_bytes / 2 ** 20}
+    for name, traj in (("graph", res.trajectory), ("chain", res.odometry_trajectory)):
+        e = trajectory_errors(traj, truth)
+        out[name] = {"ate_rmse_m": e.ate_rmse_m, "ate_max_m": e.ate_max_m,
+                     "end_drift_m": float(np.linalg.norm(traj.positions_m[-1]
+                                                         - truth.positions_m[-1])),
+                     "rpe_trans_rmse_m": e.rpe_trans_rmse_m}
+    out["_trajectories"] = (res.trajectory, res.odometry_trajectory)
+    return out
+
+
+def run(config: RgbdLoopConfig, ctx: RunContext) -> RunOutcome:
+    """Render the loop, track it three ways, score (see the module docstring)."""
+    t0 = time.perf_counter()
+    folder = ctx.out_dir / "recording"
+    t = time.perf_counter()
+    truth, written = _render(config, ctx, folder)
+    ctx.timings["render_s"] = time.perf_counter() - t
+    kp = config.tracking.keyframes
+    if kp.loop_closure_candidates == 0:
+        raise ConfigError("tracking.keyframes.loop_closure_candidates: 0 switches loop closure "
+                          "off; the scenario compares with and without, give at least 1")
+    window = dataclasses.replace(config.tracking,
+                                 keyframes=dataclasses.replace(kp, loop_closure_candidates=0))
+    runs = {"loop_closure": _track(folder, config, config.tracking, truth, ctx, "loop closure"),
+            "window_only": _track(folder, config, window, truth, ctx, "window only")}
+    trajs = {name: r.pop("_trajectories") for name, r in runs.items()}
+    lc, wo = runs["loop_closure"], runs["window_only"]
+    length = float(np.sum(np.linalg.norm(np.diff(truth.positions_m, axis=0), axis=1)))
+    metrics = {
+        "frames": {"rendered": config.frames, "written": written},
+        "path": {"length_m": length, "duration_s": config.path.duration_s,
+                 "laps": config.path.laps},
+        "with_loop_closure": lc,
+        "window_only": wo,
+        "chain": wo["chain"],
+        "goals": {"ate_max_m": config.goals.ate_max_m,
+                  "met": bool(lc["graph"]["ate_rmse_m"] <= config.goals.ate_max_m)},
+    }
+    passed = bool(written == config.frames and lc["failures"] == 0
+                  and lc["graph"]["ate_rmse_m"] <= wo["graph"]["ate_rmse_m"] * 1.05)
+    metrics["passed"] = passed
+    plots = [_plot(ctx, truth, {"loop closure": trajs["loop_closure"][0],
+                                "window only": trajs["window_only"][0],
+                                "odometry chain": trajs["window_only"][1]})]
+    ctx.timings["scenario_s"] = time.perf_counter() - t0
+
+    def row(name: str, r: dict) -> str:
+        return (f"| {name} | {1000 * r['ate_rmse_m']:.2f} | {1000 * r['ate_max_m']:.2f} | "
+                f"{1000 * r['end_drift_m']:.2f} | {1000 * r['rpe_trans_rmse_m']:.3f} |")
+
+    noise = (f"Carmine model, range to {config.noise.max_range_m:g} m" if config.noise.enabled
+             else "none")
+    report = "\n".join([
+        "## What was run", "",
+        f"- {config.frames} frames ({config.path.duration_s:g} s at {config.path.fps:g} fps) "
+        f"of {config.camera.width}x{config.camera.height} RGB-D, {config.path.laps:g} laps "
+        f"({length:.1f} m) around the table-top of `rgbd-orbit`; depth noise: "
+        f"{noise}. Recording in `recording/` (TUM RGB-D), streamed back for every run.",
+        f"- Tracker: DVO-SLAM keyframes and pose graph; loop closure tries "
+        f"{kp.loop_closure_candidates} older keyframes per new one within "
+        f"{kp.loop_search_radius_m:g} m and {kp.loop_max_angle_deg:g} deg, appearance check "
+        f"{'ORB + RANSAC' if kp.appearance is not None else 'off'}.",
+        "", "## Trajectory errors (against the rendered truth)", "",
+        "| run | ATE RMSE [mm] | ATE max [mm] | end drift [mm] | RPE [mm/frame] |",
+        "|---|---|---|---|---|",
+        row("loop closure", lc["graph"]), row("window only (no loop closure)", wo["graph"]),
+        row("odometry chain", wo["chain"]), "",
+        f"Goal: ATE <= {1000 * config.goals.ate_max_m:g} mm with loop closure: "
+        f"**{'met' if metrics['goals']['met'] else 'not met'}**.", "",
+        f"Keyframes {lc['keyframes']}; edges {lc['edges']}; keyframe store "
+        f"{lc['keyframe_store_mb']:.1f} MB; tracking "
+        f"{ctx.timings['tracking_loop_closure_s_per_frame']:.3f} s/frame with loop closure, "
+        f"{ctx.timings['tracking_window_only_s_per_frame']:.3f} s/frame without (`timing.json`).",
+    ])
+    return RunOutcome(metrics, report, plots, passed)
+
+
+def _plot(ctx: RunContext, truth: Trajectory, estimates: dict[str, Trajectory]) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, err) = plt.subplots(1, 2, figsize=(11, 4.6))
+    p = truth.positions_m
+    top.plot(p[:, 0], p[:, 1], "k-", lw=2.5, alpha=0.3, label="truth")
+    for k, (name, traj) in enumerate(estimates.items()):
+        q = traj.positions_m
+        top.plot(q[:, 0], q[:, 1], "-", lw=1, color=f"C{k}", label=name)
+        err.plot(truth.t_s, 1000 * np.linalg.norm(q - p, axis=1), color=f"C{k}", label=name)
+    top.set_aspect("equal")
+    top.set_xlabel("x [m]")
+    top.set_ylabel("y [m]")
+    top.set_title("Camera path, top view")
+    top.legend(fontsize=8)
+    err.set_xlabel("time [s]")
+    err.set_ylabel("position error [mm] (unaligned)")
+    err.set_title("Drift from the true start pose")
+    err.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, ctx.out_dir / "loop.png")
+
