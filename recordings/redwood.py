@@ -20,6 +20,7 @@ import json
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -30,12 +31,29 @@ from algorithms.types import CameraIntrinsics, Pose, RGBDFrame, Trajectory
 from recordings.errors import RecordingFormatError
 from recordings.text import read_text_file
 
-__all__ = ["RedwoodSequence", "read_open3d_intrinsics", "read_redwood_log"]
+__all__ = ["RedwoodPair", "RedwoodSequence", "is_redwood_folder", "read_open3d_intrinsics",
+           "read_redwood_log"]
 
 #: Depth PNG units per metre in Redwood and augmented ICL-NUIM.
 REDWOOD_DEPTH_SCALE = 1000.0
 _COLOUR_DIRS = ("image", "color", "rgb")
 _IMAGE_EXT = (".jpg", ".jpeg", ".png")
+
+
+class RedwoodPair(NamedTuple):
+    """One colour/depth pair of a Redwood folder (the fields of a TUM pair)."""
+
+    t_rgb: float
+    rgb: Path
+    t_depth: float
+    depth: Path
+
+
+def is_redwood_folder(folder: str | os.PathLike[str]) -> bool:
+    """The folder has ``depth/`` and a colour folder, and neither of TUM's file lists."""
+    f = Path(folder)
+    return ((f / "depth").is_dir() and any((f / d).is_dir() for d in _COLOUR_DIRS)
+            and not (f / "rgb.txt").is_file() and not (f / "depth.txt").is_file())
 
 
 def read_redwood_log(path: str | os.PathLike[str], *, fps: float = 30.0) -> Trajectory:
@@ -122,11 +140,20 @@ class RedwoodSequence:
         Depth PNG units per metre (1000).
     fps : float
         Time stamps ``i / fps``.
+    groundtruth : path-like, optional
+        A ``.log`` trajectory of the frames (Redwood format), e.g. the data set's reference.
+
+    Attributes
+    ----------
+    pairs : list of RedwoodPair
+        Colour and depth files with their time stamps, as a TUM sequence lists them.
+    groundtruth : Trajectory or None
     """
 
     def __init__(self, folder: str | os.PathLike[str], *,
                  intrinsics: CameraIntrinsics | None = None,
-                 depth_scale: float = REDWOOD_DEPTH_SCALE, fps: float = 30.0) -> None:
+                 depth_scale: float = REDWOOD_DEPTH_SCALE, fps: float = 30.0,
+                 groundtruth: str | os.PathLike[str] | None = None) -> None:
         self.folder = Path(folder)
         if not self.folder.is_dir():
             raise RecordingFormatError(f"{self.folder}: not a folder")
@@ -147,6 +174,10 @@ class RedwoodSequence:
             raise RecordingFormatError(f"{self.folder}: depth_scale and fps must be positive")
         self.depth_scale = float(depth_scale)
         self.fps = float(fps)
+        self.pairs = [RedwoodPair(i / self.fps, c, i / self.fps, d)
+                      for i, (c, d) in enumerate(zip(self.colour_files, self.depth_files))]
+        self.groundtruth: Trajectory | None = (None if groundtruth is None else
+                                               read_redwood_log(groundtruth, fps=self.fps))
         if intrinsics is None:
             # the folder, then up to two above it (Open3D's example data keeps it there)
             found = next((sorted(d.glob("camera*.json")) for d in

@@ -325,7 +325,8 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
     try:
         r = reconstruct_folder(args.folder, out, config, intrinsics=args.intrinsics,
                                depth_scale=args.depth_scale, masks=args.masks,
-                               skip_missing=args.skip_missing, progress=progress, **extra)
+                               skip_missing=args.skip_missing, progress=progress,
+                               groundtruth=args.groundtruth, **extra)
     finally:
         close()
     t = r.trajectory
@@ -502,11 +503,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", help="output folder (default runs/fire)")
     s.set_defaults(func=_cmd_fire)
     s = sub.add_parser("reconstruct", help="RGB-D odometry, TSDF fusion and fruit ellipsoid "
-                       "fits on a TUM RGB-D folder (chapter 6)")
-    s.add_argument("folder", help="TUM RGB-D folder (rgb.txt, depth.txt, rgb/, depth/)")
+                       "fits on a TUM RGB-D or Redwood folder (chapter 6)")
+    s.add_argument("folder", help="TUM RGB-D folder (rgb.txt, depth.txt, rgb/, depth/) or "
+                   "Redwood / Open3D folder (image/ or color/, depth/)")
+    s.add_argument("--groundtruth", help="Redwood folders: a .log trajectory to score against")
     s.add_argument("--intrinsics", help="fx,fy,cx,cy (default: the folder's intrinsics.txt)")
-    s.add_argument("--depth-scale", type=float, help="depth PNG units per metre (default: the "
-                   "TUM reader's, 5000)")
+    s.add_argument("--depth-scale", type=float, help="depth PNG units per metre (default: "
+                   "5000 for TUM, 1000 for Redwood)")
     s.add_argument("--masks", help="folder of fruit masks named after the colour images")
     s.add_argument("--skip-missing", action="store_true",
                    help="drop frames whose listed image files are absent (default: error)")
@@ -515,6 +518,10 @@ def build_parser() -> argparse.ArgumentParser:
         _Option("--fruits", "fruits", "number of fruits (null: chosen by BIC)"),
         _Option("--engine", "tracking.engine", "odometry: dvo or open3d (Open3D's RGB-D "
                 "odometry, the baseline)"),
+        _Option("--residuals", "tracking.dvo.residuals", "DVO's terms: intensity_depth "
+                "(default), intensity_depth_plane, intensity_plane, depth_plane, intensity"),
+        _Option("--loop-closure", "tracking.keyframes.loop_closure_candidates",
+                "older keyframes tried per new keyframe for a loop (0: off)"),
         _Option("--voxel", "fusion.voxel_size_m", "TSDF voxel size in metres"),
         _Option("--depth-max", "fusion.depth_max_m", "ignore depth beyond this many metres"),
         _Option("--weighting", "fusion.weighting", "TSDF update: constant (Open3D's) or "

@@ -52,6 +52,7 @@ from algorithms.reconstruction.odometry import CameraTrackingParams, track_seque
 from algorithms.reconstruction.sift_fit import SiftFitParams, fit_sift_differences
 from algorithms.types import Ellipsoid, Pose, RGBDFrame, Trajectory
 from recordings.atomic import write_text_atomic
+from recordings.redwood import RedwoodSequence
 from recordings.tum import TumRgbdSequence, write_tum_rgbd, write_tum_trajectory
 from scenarios.outputs import output_folder
 
@@ -59,6 +60,8 @@ __all__ = ["FruitCleanup", "ReconstructConfig", "ReconstructResult", "reconstruc
            "reconstruct_folder"]
 
 Progress = Callable[[int, int, str], None]
+#: The folder readers ``reconstruct`` takes (same ``pairs``, ``groundtruth``, ``frame(i)``).
+RgbdSequence = TumRgbdSequence | RedwoodSequence
 
 
 class FruitCleanup(enum.StrEnum):
@@ -145,14 +148,14 @@ def _noop(done: int, total: int, what: str) -> None:
     return None
 
 
-def reconstruct(seq: TumRgbdSequence, out_dir: str | Path, config: ReconstructConfig = \
+def reconstruct(seq: RgbdSequence, out_dir: str | Path, config: ReconstructConfig = \
                 ReconstructConfig(), *, masks: MaskSource | None = None,
                 progress: Progress | None = None, rng: int = 0) -> dict:
     """Run the pipeline of the module docstring on an opened TUM folder.
 
     Parameters
     ----------
-    seq : TumRgbdSequence
+    seq : TumRgbdSequence or RedwoodSequence
         With intrinsics.
     out_dir : path
         Created; receives ``trajectory.txt``, ``mesh.ply``, ``model_frames/``, ``fits.json``,
@@ -198,6 +201,7 @@ def reconstruct(seq: TumRgbdSequence, out_dir: str | Path, config: ReconstructCo
     timings["odometry_pairs_per_s"] = (n - 1) / timings["odometry_s"]
     write_tum_trajectory(out / "trajectory.txt", trajectory)
     metrics["keyframes"] = len(tracked.keyframes)
+    metrics["loop_closures"] = sum(e.kind == "loop_closure" for e in tracked.edges)
     if seq.groundtruth is not None:
         from scenarios.evaluation.trajectory import trajectory_errors
 
@@ -296,7 +300,8 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path,
                        config: ReconstructConfig | None = None, *,
                        intrinsics: str | None = None, depth_scale: float | None = None,
                        masks: str | Path | None = None, skip_missing: bool = False,
-                       progress: Progress | None = None, seed: int = 0) -> ReconstructResult:
+                       progress: Progress | None = None, seed: int = 0,
+                       groundtruth: str | Path | None = None) -> ReconstructResult:
     """:func:`reconstruct` on a folder path, the ``testbed reconstruct`` command.
 
     ``out_dir`` follows the output rule of :mod:`scenarios.outputs`: it is replaced as a whole,
@@ -305,15 +310,19 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path,
     Parameters
     ----------
     folder : path
-        TUM RGB-D folder (``rgb.txt``, ``depth.txt``, images; ``groundtruth.txt`` optional).
+        TUM RGB-D folder (``rgb.txt``, ``depth.txt``, images; ``groundtruth.txt`` optional), or
+        a Redwood / Open3D folder (``depth/`` and ``image/``, ``color/`` or ``rgb/``, paired by
+        position, 30 fps; :class:`recordings.redwood.RedwoodSequence`).
     intrinsics : str, optional
         ``"fx,fy,cx,cy"`` for the folder's image size; otherwise the folder's
-        ``intrinsics.txt``.
+        ``intrinsics.txt`` (TUM) or ``camera*.json`` (Redwood).
     config : ReconstructConfig, optional
     intrinsics : str, optional
     depth_scale : float, optional
-        Depth PNG units per metre (ICL-NUIM's Open3D copy: 1000); default the reader's
-        (:data:`recordings.tum.DEFAULT_DEPTH_SCALE`, TUM's 5000).
+        Depth PNG units per metre; default the reader's (TUM's 5000, Redwood's 1000).
+    groundtruth : path, optional
+        Redwood folders: a ``.log`` trajectory to score against (TUM folders use their
+        ``groundtruth.txt``).
     masks : path, optional
         Folder of fruit masks named after the colour images (``rgb/<stem>.png`` ->
         ``<masks>/<stem>.png``, also ``<stem>_mask.png``; non-zero = fruit); frames without a mask
@@ -325,24 +334,40 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path,
     from algorithms.types import CameraIntrinsics
     from recordings.errors import RecordingFormatError
     from recordings.image_masks import read_mask_for
+    from recordings.redwood import REDWOOD_DEPTH_SCALE, is_redwood_folder
     from recordings.tum import DEFAULT_DEPTH_SCALE
 
     config = config or ReconstructConfig()
-    scale = DEFAULT_DEPTH_SCALE if depth_scale is None else depth_scale
+    redwood = is_redwood_folder(folder)
+    if groundtruth is not None and not redwood:
+        raise ValidationError("--groundtruth: only for Redwood folders; a TUM folder's ground "
+                              "truth is its groundtruth.txt")
+    scale = ((REDWOOD_DEPTH_SCALE if redwood else DEFAULT_DEPTH_SCALE) if depth_scale is None
+             else depth_scale)
     k = None
     missing = "skip" if skip_missing else "error"
+
+    def open_folder(k: CameraIntrinsics | None) -> Any:
+        if redwood:
+            if k is None and intrinsics is not None:  # probing the size only
+                return RedwoodSequence(folder, intrinsics=CameraIntrinsics(1, 1, 1, 1, 0, 0),
+                                       depth_scale=scale)
+            return RedwoodSequence(folder, intrinsics=k, depth_scale=scale,
+                                   groundtruth=groundtruth)
+        return TumRgbdSequence(folder, intrinsics=k, depth_scale=scale, missing=missing)
+
     if intrinsics is not None:
         try:
             fx, fy, cx, cy = (float(v) for v in intrinsics.split(","))
         except ValueError:
             raise ValidationError(f"--intrinsics: expected 'fx,fy,cx,cy' (four numbers), got "
                                   f"{intrinsics!r}") from None
-        probe = TumRgbdSequence(folder, depth_scale=scale, missing=missing)
+        probe = open_folder(None)
         if len(probe) == 0:
             raise RecordingFormatError(f"{folder}: no colour/depth pairs associate")
         h, w = probe.read_rgb(0).shape[:2]
         k = CameraIntrinsics(w, h, fx, fy, cx, cy)
-    seq = TumRgbdSequence(folder, intrinsics=k, depth_scale=scale, missing=missing)
+    seq = open_folder(k)
     source = None
     if masks is not None:
         mask_dir = Path(masks)
@@ -369,7 +394,7 @@ def fit_summary(fit) -> dict:
             "axis_ratio": float(e.semi_axes[0] / e.semi_axes[-1])}
 
 
-def _fruit_fits(seq: TumRgbdSequence, model: Mapping[int, RGBDFrame], poses: list[NDArray],
+def _fruit_fits(seq: RgbdSequence, model: Mapping[int, RGBDFrame], poses: list[NDArray],
                 masks: MaskSource, config: ReconstructConfig, progress: Progress,
                 seed: int) -> dict:
     """Step 4 of the module docstring."""

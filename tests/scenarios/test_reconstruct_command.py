@@ -53,6 +53,34 @@ def test_real_tum_frames_give_a_trajectory_mesh_and_ate(shared_data, tmp_path, c
     assert (out / "model_frames" / "rgb.txt").is_file()
 
 
+def test_redwood_folder_with_a_log_reference(shared_data, tmp_path, capsys):
+    """Eight ICL-NUIM frames copied into a Redwood layout (image/, depth/, camera json) and
+    scored against the frames' rows of Open3D's trajectory.log."""
+    src = (shared_data / "rgbd" / "iclnuim_aug_livingroom1_clean_211f_open3d"
+           / "reconstruction_system" / "livingroom1_clean_micro")
+    if not src.is_dir():
+        pytest.skip(f"{src} not found")
+    folder = tmp_path / "scene"
+    for sub in ("image", "depth"):
+        (folder / sub).mkdir(parents=True)
+        for p in sorted((src / sub).iterdir())[:8]:
+            shutil.copy(p, folder / sub / p.name)
+    shutil.copy(src.parents[1] / "camera_primesense.json", folder / "camera.json")
+    log = (src / "test_scene" / "trajectory.log").read_text().splitlines()
+    (tmp_path / "ref.log").write_text("\n".join(log[:40]) + "\n")
+    out = tmp_path / "out"
+    assert main(["reconstruct", str(folder), "--groundtruth", str(tmp_path / "ref.log"),
+                 "--voxel", "0.02", "--out", str(out)]) == 0
+    assert "ATE" in capsys.readouterr().out
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["frames"] == 8 and m["trajectory"]["ate_rmse_m"] < 0.005
+    assert m["loop_closures"] == 0
+    assert main(["reconstruct", str(folder), "--groundtruth", str(tmp_path / "ref.log"),
+                 "--depth-scale", "5000", "--out", str(tmp_path / "o2"), "--loop-closure",
+                 "0"]) == 0   # a wrong depth scale still runs (the user's choice)
+    assert main(["reconstruct", str(tmp_path / "ref.log")]) == 2
+
+
 def test_mock_field_with_masks_fits_both_fruits(mock_recording, tmp_path):
     """The pipeline with masks on a 320x240 copy: DVO at full resolution (``last_level=0``)
     sees what the default (``last_level=1``) sees at 640x480."""
