@@ -29,12 +29,16 @@ fused surface away from the camera: fruit volumes came out -4.3 % and -4.8 % wit
 -2.4 % with constant weights. ``benchmarks/bench_fusion.py`` measures both rules' speed and the
 distance between their meshes.
 
-FastFusion's multi-resolution octree (voxel size growing with depth) is not reproduced: the grid
-has one voxel size; the field's 0.35-1.4 m range makes its coarser levels matter little.
-Meshes come from Open3D's marching cubes (:meth:`TsdfVolume.mesh`). :class:`MeshRenderer` renders
-RGB and depth images of a mesh at any camera pose by ray casting (Open3D's
-:class:`open3d.t.geometry.RaycastingScene`, colours interpolated barycentrically from the
-vertices): the model-based frames of 6.3.1, which the chapter rendered with OpenGL.
+FastFusion's multi-resolution octree (voxel size growing with depth) has an equivalent on voxel
+blocks in :class:`MultiResolutionTsdf`: one block grid per level with voxels of ``v, 2v, 4v``,
+each depth pixel fused into the level of its depth band (nearer than ``fine_depth_m`` at the
+finest voxel, each further level covering twice the depth range, the bands overlapping a
+little), pixels under a given mask (the fruit) always at the finest level; the mesh keeps each
+level's triangles where no finer level holds blocks. Meshes come from Open3D's marching cubes
+(:meth:`TsdfVolume.mesh`). :class:`MeshRenderer` renders RGB and depth images of a mesh at any
+camera pose by ray casting (Open3D's :class:`open3d.t.geometry.RaycastingScene`, colours
+interpolated barycentrically from the vertices): the model-based frames of 6.3.1, which the
+chapter rendered with OpenGL.
 """
 
 from __future__ import annotations
@@ -50,7 +54,11 @@ from algorithms.errors import ValidationError
 from algorithms.optional import require
 from algorithms.types import CameraIntrinsics
 
-__all__ = ["FusionParams", "FusionWeighting", "Mesh", "MeshRenderer", "TsdfVolume"]
+__all__ = ["FusionParams", "FusionWeighting", "Mesh", "MeshRenderer", "MultiResolutionParams",
+           "MultiResolutionTsdf", "TsdfVolume"]
+
+#: Bytes per voxel of :class:`TsdfVolume`: float32 TSDF, weight and three colour channels.
+VOXEL_BYTES = 20
 
 
 class FusionWeighting(enum.StrEnum):
@@ -238,6 +246,22 @@ class TsdfVolume:
         """Allocated voxel blocks."""
         return int(self._grid.hashmap().size())
 
+    @property
+    def voxel_bytes(self) -> int:
+        """Bytes of the allocated blocks' voxels (:data:`VOXEL_BYTES` each)."""
+        return self.blocks * self.params.block_resolution ** 3 * VOXEL_BYTES
+
+    def has_blocks(self, points: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether each world point (N, 3) lies in an allocated block."""
+        pts = np.asarray(points, dtype=np.float64)
+        if len(pts) == 0 or self.blocks == 0:
+            return np.zeros(len(pts), bool)
+        o3d = self._o3d
+        size = self.params.voxel_size_m * self.params.block_resolution
+        keys = np.floor(pts / size).astype(np.int32)
+        _, found = self._grid.hashmap().find(o3d.core.Tensor(keys))
+        return found.numpy().astype(bool)
+
     def integrate(self, depth_m: NDArray[np.float32], rgb: NDArray[np.uint8] | None,
                   intrinsics: CameraIntrinsics, world_from_camera: NDArray[np.float64]) -> None:
         """Fuse one frame.
@@ -345,6 +369,145 @@ class TsdfVolume:
         cols = (m.vertex.colors.numpy().astype(np.float32) if "colors" in m.vertex
                 else np.full(verts.shape, 0.5, np.float32))
         return Mesh(verts, m.triangle.indices.numpy().astype(np.int32), np.clip(cols, 0, 1))
+
+
+@dataclass(frozen=True, kw_only=True)
+class MultiResolutionParams:
+    """Levels of :class:`MultiResolutionTsdf` (FastFusion's voxel size growing with depth).
+
+    Attributes
+    ----------
+    levels : int
+        Grids with voxels ``v * 2^l``, ``l = 0 .. levels - 1`` (3: 5, 10 and 20 mm at the
+        default 5 mm).
+    fine_depth_m : float
+        Pixels nearer than this go to the finest level; level ``l > 0`` takes the depths in
+        ``[fine_depth_m 2^(l-1), fine_depth_m 2^l)``, the last level all beyond. 1 m: Kinect
+        depth noise grows from about 3 mm at 1 m to 12 mm at 2 m and 40 mm at 4 m (Nguyen et
+        al. 2012), so the voxel can double with each band and stay below the noise.
+    overlap : float
+        Each band reaches this fraction beyond its edges, so that voxels near a band edge are
+        fused in both levels (0.1).
+    """
+
+    levels: int = 3
+    fine_depth_m: float = 1.0
+    overlap: float = 0.1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.levels, bool) or not isinstance(self.levels, int) or \
+                not 1 <= self.levels <= 6:
+            raise ValidationError(f"MultiResolutionParams.levels: expected an integer 1..6, got "
+                                  f"{self.levels!r}")
+        if not (np.isfinite(self.fine_depth_m) and self.fine_depth_m > 0):
+            raise ValidationError("MultiResolutionParams.fine_depth_m: expected a positive "
+                                  f"number, got {self.fine_depth_m!r}")
+        if not (np.isfinite(self.overlap) and 0 <= self.overlap < 1):
+            raise ValidationError("MultiResolutionParams.overlap: expected a number in [0, 1), "
+                                  f"got {self.overlap!r}")
+
+    def band(self, level: int) -> tuple[float, float]:
+        """Depth range ``[lo, hi)`` of ``level``, overlap included."""
+        lo = 0.0 if level == 0 else self.fine_depth_m * 2.0 ** (level - 1)
+        hi = np.inf if level == self.levels - 1 else self.fine_depth_m * 2.0 ** level
+        return lo * (1 - self.overlap), hi * (1 + self.overlap)
+
+
+class MultiResolutionTsdf:
+    """TSDF grids at several voxel sizes, each fed the depth band it resolves (module docstring).
+
+    Parameters
+    ----------
+    params : FusionParams
+        Of the finest level; level ``l`` doubles ``voxel_size_m`` ``l`` times (the truncation
+        in voxels, so in metres it doubles too).
+    multi : MultiResolutionParams
+
+    Examples
+    --------
+    >>> vol = MultiResolutionTsdf(FusionParams(depth_max_m=4.0))     # doctest: +SKIP
+    >>> vol.integrate(frame.depth_m, frame.rgb, k, pose, fine_mask=fruit)  # doctest: +SKIP
+    >>> mesh = vol.mesh()                                            # doctest: +SKIP
+    """
+
+    def __init__(self, params: FusionParams = FusionParams(),
+                 multi: MultiResolutionParams = MultiResolutionParams()) -> None:
+        import dataclasses
+
+        self.params = params
+        self.multi = multi
+        self.volumes = [TsdfVolume(dataclasses.replace(
+            params, voxel_size_m=params.voxel_size_m * 2 ** level,
+            initial_blocks=max(1, params.initial_blocks >> level)))
+            for level in range(multi.levels)]
+        self.frames = 0
+
+    @property
+    def blocks(self) -> list[int]:
+        """Allocated blocks per level."""
+        return [v.blocks for v in self.volumes]
+
+    @property
+    def voxel_bytes(self) -> int:
+        """Bytes of every level's allocated voxels."""
+        return sum(v.voxel_bytes for v in self.volumes)
+
+    def integrate(self, depth_m: NDArray[np.float32], rgb: NDArray[np.uint8] | None,
+                  intrinsics: CameraIntrinsics, world_from_camera: NDArray[np.float64], *,
+                  fine_mask: NDArray[np.bool_] | None = None) -> None:
+        """Fuse one frame, each pixel into the level of its depth band.
+
+        Parameters
+        ----------
+        depth_m, rgb, intrinsics, world_from_camera
+            As :meth:`TsdfVolume.integrate`.
+        fine_mask : (H, W) bool ndarray, optional
+            Pixels fused at the finest level whatever their depth (the fruit), and in no other.
+        """
+        depth, rgb, pose = _check_frame(depth_m, rgb, intrinsics, world_from_camera)
+        if fine_mask is not None:
+            fine_mask = np.asarray(fine_mask)
+            if fine_mask.shape != depth.shape or fine_mask.dtype != np.bool_:
+                raise ValidationError(f"fine_mask: expected a {depth.shape} bool array, got "
+                                      f"{fine_mask.shape} {fine_mask.dtype}")
+        zero = np.float32(0)
+        for level, vol in enumerate(self.volumes):
+            lo, hi = self.multi.band(level)
+            band = (depth >= lo) & (depth < hi)
+            if fine_mask is not None:
+                band = (band | fine_mask) if level == 0 else (band & ~fine_mask)
+            vol.integrate(np.where(band, depth, zero), rgb, intrinsics, pose)
+        self.frames += 1
+
+    def mesh(self) -> Mesh:
+        """Each level's marching-cubes mesh where no finer level has blocks, joined."""
+        parts: list[Mesh] = []
+        for level, vol in enumerate(self.volumes):
+            m = vol.mesh()
+            if level > 0 and len(m.triangles):
+                centres = m.vertices[m.triangles].mean(axis=1)
+                covered = np.zeros(len(centres), bool)
+                for finer in self.volumes[:level]:
+                    covered |= finer.has_blocks(centres)
+                m = _keep_triangles(m, ~covered)
+            parts.append(m)
+        return _join(parts)
+
+
+def _keep_triangles(mesh: Mesh, keep: NDArray[np.bool_]) -> Mesh:
+    """The mesh with only the triangles ``keep`` (unused vertices dropped)."""
+    tri = mesh.triangles[keep]
+    used, inverse = np.unique(tri.ravel(), return_inverse=True)
+    return Mesh(mesh.vertices[used], inverse.reshape(-1, 3).astype(np.int32), mesh.colors[used])
+
+
+def _join(meshes: list[Mesh]) -> Mesh:
+    if not meshes:
+        return _empty_mesh()
+    offsets = np.cumsum([0] + [len(m.vertices) for m in meshes[:-1]])
+    return Mesh(np.concatenate([m.vertices for m in meshes]),
+                np.concatenate([m.triangles + o for m, o in zip(meshes, offsets)]).astype(np.int32),
+                np.concatenate([m.colors for m in meshes]))
 
 
 def _block_local(res: int) -> NDArray[np.float32]:

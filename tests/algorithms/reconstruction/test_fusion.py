@@ -7,7 +7,14 @@ import pytest
 
 from algorithms.errors import ValidationError
 from algorithms.reconstruction.fruit_cloud import choose_keyframes, masked_points
-from algorithms.reconstruction.fusion import FusionParams, Mesh, MeshRenderer, TsdfVolume
+from algorithms.reconstruction.fusion import (
+    FusionParams,
+    Mesh,
+    MeshRenderer,
+    MultiResolutionParams,
+    MultiResolutionTsdf,
+    TsdfVolume,
+)
 from algorithms.types import CameraIntrinsics
 
 K = CameraIntrinsics(160, 120, 140.0, 140.0, 79.5, 59.5)
@@ -162,3 +169,73 @@ def test_masked_points_back_project_onto_the_sphere_and_keyframes_need_baseline(
 
     with pytest.raises(EstimationFailure, match="second frame"):
         choose_keyframes([500, 900, 0], positions, min_baseline_m=0.1)
+
+
+# --------------------------------------------------------------------------------------------
+# multi-resolution fusion
+# --------------------------------------------------------------------------------------------
+
+_FINE = FusionParams(voxel_size_m=0.004, depth_min_m=0.1, depth_max_m=2.0)
+
+
+def _fuse_multi(multi: MultiResolutionParams, fine_sphere: bool = False) -> MultiResolutionTsdf:
+    vol = MultiResolutionTsdf(_FINE, multi)
+    for pose in poses():
+        depth, rgb = sphere_depth(pose)
+        mask = (rgb[..., 2] != 200) & (depth > 0) if fine_sphere else None
+        vol.integrate(depth, rgb, K, pose, fine_mask=mask)
+    return vol
+
+
+def _sphere_error(mesh: Mesh) -> tuple[float, int]:
+    r = np.linalg.norm(mesh.vertices - CENTRE, axis=1)
+    on = r < RADIUS + 0.02
+    return float(np.median(np.abs(r[on] - RADIUS))), int(on.sum())
+
+
+def test_multi_resolution_puts_the_near_sphere_fine_and_the_far_wall_coarse():
+    """The sphere is 0.4-0.7 m from the cameras, the wall 0.8-0.9 m: with bands from 0.75 m
+    the sphere lands in the 4 mm grid, the wall in the 8 mm one; the joined mesh holds both."""
+    vol = _fuse_multi(MultiResolutionParams(levels=2, fine_depth_m=0.75, overlap=0.0))
+    fine, coarse = vol.volumes
+    assert coarse.params.voxel_size_m == pytest.approx(0.008)
+    mesh = vol.mesh()
+    err, n = _sphere_error(mesh)
+    assert n > 500 and err < 0.0015
+    wall = np.abs(mesh.vertices[:, 2] - 1.1) < 0.01
+    assert wall.sum() > 200
+    # the wall comes from the coarse grid, but where a fine block reaches it (a block is
+    # 32 mm, and the wall's nearest pixels are within the fine band)
+    in_fine = fine.has_blocks(mesh.vertices[wall])
+    assert in_fine.mean() < 0.5, in_fine.mean()
+    single = TsdfVolume(_FINE)
+    for pose in poses():
+        single.integrate(*sphere_depth(pose), K, pose)
+    assert vol.voxel_bytes < single.voxel_bytes
+
+
+def test_fine_mask_keeps_the_fruit_at_the_finest_voxel():
+    """All depths in the coarse band; the sphere's pixels, masked, still go to the fine grid."""
+    coarse_only = _fuse_multi(MultiResolutionParams(levels=2, fine_depth_m=0.2, overlap=0.0))
+    masked = _fuse_multi(MultiResolutionParams(levels=2, fine_depth_m=0.2, overlap=0.0),
+                         fine_sphere=True)
+    assert coarse_only.volumes[0].blocks == 0 and masked.volumes[0].blocks > 0
+    err_masked, _ = _sphere_error(masked.mesh())
+    err_coarse, _ = _sphere_error(coarse_only.mesh())
+    assert err_masked < 0.0015 and err_masked < err_coarse
+
+
+def test_multi_resolution_params_and_bands():
+    m = MultiResolutionParams(levels=3, fine_depth_m=1.0, overlap=0.1)
+    assert m.band(0) == (0.0, pytest.approx(1.1))
+    assert m.band(1) == (pytest.approx(0.9), pytest.approx(2.2))
+    assert m.band(2)[1] == np.inf
+    for kwargs, field in (({"levels": 0}, "levels"), ({"fine_depth_m": -1}, "fine_depth_m"),
+                          ({"overlap": 1.0}, "overlap"), ({"levels": True}, "levels")):
+        with pytest.raises(ValidationError, match=field):
+            MultiResolutionParams(**kwargs)
+    vol = MultiResolutionTsdf(_FINE, MultiResolutionParams(levels=2))
+    depth, rgb = sphere_depth(poses()[0])
+    with pytest.raises(ValidationError, match="fine_mask"):
+        vol.integrate(depth, rgb, K, poses()[0], fine_mask=np.ones(3, bool))
+    assert len(vol.mesh().triangles) == 0 and vol.blocks == [0, 0]
