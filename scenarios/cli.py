@@ -523,6 +523,8 @@ def build_parser() -> argparse.ArgumentParser:
         _Option("--loop-closure", "tracking.keyframes.loop_closure_candidates",
                 "older keyframes tried per new keyframe for a loop (0: off)"),
         _Option("--voxel", "fusion.voxel_size_m", "TSDF voxel size in metres"),
+        _Option("--multi-resolution", "multi_resolution", "grids of 1, 2, 4 x the voxel by "
+                "depth band from 1 m, fruit masks at the finest", const={}),
         _Option("--depth-max", "fusion.depth_max_m", "ignore depth beyond this many metres"),
         _Option("--weighting", "fusion.weighting", "TSDF update: constant (Open3D's) or "
                 "dissertation (Eqs. 6.12-6.16)")])

@@ -47,7 +47,13 @@ from algorithms.reconstruction.ellipsoid import (
     fit_msac,
 )
 from algorithms.reconstruction.fruit_cloud import choose_keyframes, masked_points, mean_depth_m
-from algorithms.reconstruction.fusion import FusionParams, MeshRenderer, TsdfVolume
+from algorithms.reconstruction.fusion import (
+    FusionParams,
+    MeshRenderer,
+    MultiResolutionParams,
+    MultiResolutionTsdf,
+    TsdfVolume,
+)
 from algorithms.reconstruction.odometry import CameraTrackingParams, track_sequence
 from algorithms.reconstruction.sift_fit import SiftFitParams, fit_sift_differences
 from algorithms.types import Ellipsoid, Pose, RGBDFrame, Trajectory
@@ -84,6 +90,11 @@ class ReconstructConfig:
         Odometry (``tracking.engine``: the DVO-style estimator of 6.2.1, or Open3D's RGB-D
         odometry as the baseline), keyframe rule and pose graph.
     fusion : FusionParams
+        Of the TSDF (the finest level with ``multi_resolution``).
+    multi_resolution : MultiResolutionParams or None
+        Fuse into grids of growing voxel size by depth band, the fruit masks at the finest
+        (:class:`~algorithms.reconstruction.fusion.MultiResolutionTsdf`); None (default): one
+        voxel size, as the chapter.
     fusion_stride : int
         Fuse every n-th frame (1: all, as FastFusion).
     model_frame_stride : int
@@ -116,6 +127,7 @@ class ReconstructConfig:
 
     tracking: CameraTrackingParams = field(default_factory=CameraTrackingParams)
     fusion: FusionParams = field(default_factory=FusionParams)
+    multi_resolution: MultiResolutionParams | None = None
     fusion_stride: int = 1
     model_frame_stride: int = 4
     fruits: int | None = None
@@ -210,11 +222,20 @@ def reconstruct(seq: RgbdSequence, out_dir: str | Path, config: ReconstructConfi
 
     # 2. fusion ---------------------------------------------------------------------------
     t0 = time.perf_counter()
-    volume = TsdfVolume(config.fusion)
+    volume: TsdfVolume | MultiResolutionTsdf = (
+        TsdfVolume(config.fusion) if config.multi_resolution is None
+        else MultiResolutionTsdf(config.fusion, config.multi_resolution))
     fused = list(range(0, n, config.fusion_stride))
     for j, i in enumerate(fused):
         f = seq.frame(i)
-        volume.integrate(f.depth_m, f.rgb, k, poses[i])
+        if isinstance(volume, MultiResolutionTsdf):
+            # the fruit at the finest voxel, where the frame has a mask
+            fine = masks(i) if masks is not None else None
+            if fine is not None and fine.shape != f.depth_m.shape:
+                fine = None               # named by the fruit step, which checks every mask
+            volume.integrate(f.depth_m, f.rgb, k, poses[i], fine_mask=fine)
+        else:
+            volume.integrate(f.depth_m, f.rgb, k, poses[i])
         progress(j + 1, len(fused), "fusion")
     timings["fusion_s"] = time.perf_counter() - t0
     timings["fusion_frames_per_s"] = len(fused) / timings["fusion_s"]

@@ -76,8 +76,10 @@ def test_redwood_folder_with_a_log_reference(shared_data, tmp_path, capsys):
     assert m["frames"] == 8 and m["trajectory"]["ate_rmse_m"] < 0.005
     assert m["loop_closures"] == 0
     assert main(["reconstruct", str(folder), "--groundtruth", str(tmp_path / "ref.log"),
-                 "--depth-scale", "5000", "--out", str(tmp_path / "o2"), "--loop-closure",
-                 "0"]) == 0   # a wrong depth scale still runs (the user's choice)
+                 "--voxel", "0.02", "--multi-resolution", "--out", str(tmp_path / "o2"),
+                 "--loop-closure", "0"]) == 0
+    m2 = json.loads((tmp_path / "o2" / "metrics.json").read_text())
+    assert len(m2["mesh"]["blocks"]) == 3 and m2["mesh"]["triangles"] > 500
     assert main(["reconstruct", str(tmp_path / "ref.log")]) == 2
 
 
