@@ -89,7 +89,12 @@ def test_compact_keyframe_expands_to_the_same_frame():
 
 
 def _track(**keyframes):
-    kp = KeyframeParams(max_translation_m=0.025, loop_window=1, **keyframes)
+    return _tracked(tuple(sorted(keyframes.items())))
+
+
+@functools.cache
+def _tracked(keyframes: tuple):
+    kp = KeyframeParams(max_translation_m=0.025, loop_window=1, **dict(keyframes))
     return track_sequence(_frames(), params=CameraTrackingParams(keyframes=kp),
                           world_from_camera0=np.eye(4))
 
