@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -205,6 +206,29 @@ def _check_frame(depth_m: NDArray, rgb: NDArray | None, intrinsics: CameraIntrin
     return depth.astype(np.float32, copy=False), rgb, pose
 
 
+class _Frame:
+    """A checked frame and the Open3D tensors every grid it is fused into shares."""
+
+    def __init__(self, o3d: Any, depth: NDArray[np.float32], rgb: NDArray[np.uint8] | None,
+                 intrinsics: CameraIntrinsics, world_from_camera: NDArray[np.float64]) -> None:
+        self._o3d = o3d
+        self.depth, self.rgb, self.intrinsics = depth, rgb, intrinsics
+        self.extrinsic = np.linalg.inv(world_from_camera)
+        self.k_t = o3d.core.Tensor(intrinsics.K, o3d.core.float64)
+        self.ext_t = o3d.core.Tensor(self.extrinsic, o3d.core.float64)
+        self._colour: Any = None
+
+    @property
+    def colour_image(self) -> Any:
+        """The colour as Open3D's float image in [0, 1] (grey without colour), made once."""
+        if self._colour is None:
+            colour = self.rgb if self.rgb is not None else \
+                np.full(self.depth.shape + (3,), 128, np.uint8)
+            self._colour = self._o3d.t.geometry.Image(self._o3d.core.Tensor(
+                np.ascontiguousarray(colour, dtype=np.float32) / 255.0))  # stored x255
+        return self._colour
+
+
 class TsdfVolume:
     """A sparse voxel-block TSDF with colour (6.2.2), fused frame by frame.
 
@@ -277,28 +301,27 @@ class TsdfVolume:
         world_from_camera : (4, 4) ndarray
             Camera pose (the inverse of the dissertation's ``T_t`` of Eq. 6.10).
         """
+        depth, rgb, pose = _check_frame(depth_m, rgb, intrinsics, world_from_camera)
+        self._integrate(_Frame(self._o3d, depth, rgb, intrinsics, pose))
+
+    def _integrate(self, frame: _Frame, depth: NDArray[np.float32] | None = None) -> None:
+        """Fuse a checked frame, optionally with ``depth`` in place of the frame's."""
         o3d = self._o3d
         p = self.params
-        depth, rgb, pose = _check_frame(depth_m, rgb, intrinsics, world_from_camera)
+        depth = frame.depth if depth is None else depth
         depth = np.where((depth >= p.depth_min_m) & (depth <= p.depth_max_m), depth,
-                         0).astype(np.float32)
+                         np.float32(0)).astype(np.float32, copy=False)
         if not np.any(depth > 0):
             self.frames += 1
             return
-        extrinsic = np.linalg.inv(pose)
-        k_t = o3d.core.Tensor(intrinsics.K, o3d.core.float64)
-        ext_t = o3d.core.Tensor(extrinsic, o3d.core.float64)
         depth_img = o3d.t.geometry.Image(o3d.core.Tensor(depth))
         coords = self._grid.compute_unique_block_coordinates(
-            depth_img, k_t, ext_t, 1.0, p.depth_max_m, p.trunc_multiplier)
+            depth_img, frame.k_t, frame.ext_t, 1.0, p.depth_max_m, p.trunc_multiplier)
         if p.weighting is FusionWeighting.CONSTANT:
-            colour = rgb if rgb is not None else np.full(depth.shape + (3,), 128, np.uint8)
-            colour_img = o3d.t.geometry.Image(o3d.core.Tensor(
-                np.ascontiguousarray(colour, dtype=np.float32) / 255.0))  # stored x255
-            self._grid.integrate(coords, depth_img, colour_img, k_t, k_t, ext_t, 1.0,
-                                 p.depth_max_m, p.trunc_multiplier)
+            self._grid.integrate(coords, depth_img, frame.colour_image, frame.k_t, frame.k_t,
+                                 frame.ext_t, 1.0, p.depth_max_m, p.trunc_multiplier)
         else:
-            self._integrate_eq613(coords, depth, rgb, intrinsics, extrinsic)
+            self._integrate_eq613(coords, depth, frame.rgb, frame.intrinsics, frame.extrinsic)
         self.frames += 1
 
     def _integrate_eq613(self, coords, depth: NDArray[np.float32], rgb: NDArray | None,
@@ -465,6 +488,7 @@ class MultiResolutionTsdf:
             Pixels fused at the finest level whatever their depth (the fruit), and in no other.
         """
         depth, rgb, pose = _check_frame(depth_m, rgb, intrinsics, world_from_camera)
+        frame = _Frame(self.volumes[0]._o3d, depth, rgb, intrinsics, pose)
         if fine_mask is not None:
             fine_mask = np.asarray(fine_mask)
             if fine_mask.shape != depth.shape or fine_mask.dtype != np.bool_:
@@ -476,7 +500,7 @@ class MultiResolutionTsdf:
             band = (depth >= lo) & (depth < hi)
             if fine_mask is not None:
                 band = (band | fine_mask) if level == 0 else (band & ~fine_mask)
-            vol.integrate(np.where(band, depth, zero), rgb, intrinsics, pose)
+            vol._integrate(frame, np.where(band, depth, zero))
         self.frames += 1
 
     def mesh(self) -> Mesh:
