@@ -27,7 +27,8 @@ and pose graph, DVO's default pyramid 80x60 .. 320x240):
 
 Reported per run: ATE RMSE and max (SE(3)-aligned, as ``evo_ape --align``), end-point drift
 (unaligned, all runs start at the reference's first pose), keyframes, edges by kind,
-keyframe-store memory, seconds per frame (one pass; load average recorded).
+keyframe-store memory, seconds per frame (one pass after a two-frame warm-up; load average
+recorded).
 """
 
 from __future__ import annotations
@@ -92,6 +93,7 @@ def run_set(frames: list[RGBDFrame], ref: Trajectory, with_open3d: bool) -> dict
     start = ref.interpolate(frames[0].t_s).matrix
     out: dict = {}
     for name, (params, fr) in runs.items():
+        track_sequence(fr[:2], params=params, world_from_camera0=start)   # warm-up, untimed
         t0 = time.perf_counter()
         res = track_sequence(fr, params=params, world_from_camera0=start)
         elapsed = time.perf_counter() - t0

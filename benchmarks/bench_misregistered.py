@@ -20,7 +20,8 @@ choice of :class:`DvoResiduals`:
 
 Data: TUM fr1/desk (9 frames, mocap ground truth) and the augmented ICL-NUIM living room
 (first ``--frames`` frames, against Open3D's estimated trajectory: a reference, not the truth).
-Reported: ATE RMSE (SE(3)-aligned) and seconds per frame, per set, shift and mode.
+Reported: ATE RMSE (SE(3)-aligned) and seconds per frame (one pass after a two-frame warm-up),
+per set, shift and mode.
 """
 
 from __future__ import annotations
@@ -101,6 +102,7 @@ def run(data: Path, sets: list[str], shifts: list[float], modes: list[str],
             for mode in modes:
                 params, half = _params(mode)
                 inp = [half_frame(f) for f in moved] if half else moved
+                track_sequence(inp[:2], params=params, world_from_camera0=start)  # warm-up
                 t0 = time.perf_counter()
                 res = track_sequence(inp, params=params, world_from_camera0=start)
                 elapsed = time.perf_counter() - t0
