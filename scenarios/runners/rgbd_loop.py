@@ -14,6 +14,10 @@ odometry edges. Metrics: ATE RMSE (SE(3)-aligned, as ``evo_ape --align``) and th
 drift (unaligned, all runs start at the true first pose) of each; keyframes, edges by kind,
 graph optimisations, bytes the keyframe store holds; timings.
 
+Sensor realism (:class:`LoopRealismConfig`): the tracker's intrinsics, the depth scale, the
+exposure and the colour noise are as off as a real sensor's, so that the simulated drift has
+the causes a real one has; ``realism`` all 0 is the ideal sensor.
+
 The issue's goal: ATE <= 5 mm on a 60 s simulated loop with loop closure, and the drift
 without it shown beside.
 """
@@ -27,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from algorithms.checks import NON_NEGATIVE, POSITIVE, validated
+from algorithms.checks import NON_NEGATIVE, POSITIVE, Interval, validated
 from algorithms.reconstruction.odometry import CameraTrackingParams, track_sequence
 from algorithms.trajectory_metrics import trajectory_errors
 from algorithms.types import Pose, RGBDFrame, Trajectory
@@ -78,6 +82,36 @@ class LoopNoiseConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(focal_error=Interval(-0.2, 0.2), depth_scale_error=Interval(-0.2, 0.2),
+           exposure_jitter=Interval(0.0, 0.5), image_noise=Interval(0.0, 50.0))
+class LoopRealismConfig:
+    """What real RGB-D recordings add to rendered frames, beyond depth noise.
+
+    The rendered truth is exact; a real sequence is not, and its drift comes from these as much
+    as from noise. Defaults are modest real values; all 0 gives the ideal sensor.
+
+    Attributes
+    ----------
+    focal_error : float
+        The tracker's focal lengths are off by this fraction (uncalibrated intrinsics: TUM fr1's
+        factory 525 px against the calibrated 517.3 is 1.5 %; 0.5 % after a quick calibration).
+    depth_scale_error : float
+        Measured depth is the true one times ``1 + e`` (Kinect v1 depth is off by up to about
+        1 % of the range before calibration, Khoshelham and Elberink, Sensors 2012).
+    exposure_jitter : float
+        Per-frame colour gain drawn from ``N(1, sigma)`` (auto exposure and white balance).
+    image_noise : float
+        Standard deviation of additive colour noise, 8-bit levels (a Kinect v1 colour image
+        shows about 2).
+    """
+
+    focal_error: float = 0.005
+    depth_scale_error: float = 0.005
+    exposure_jitter: float = 0.03
+    image_noise: float = 2.0
+
+
+@dataclass(frozen=True, kw_only=True)
 @validated(ate_max_m=POSITIVE)
 class LoopGoalsConfig:
     """The issue's bar: ATE with loop closure at most ``ate_max_m`` (5 mm)."""
@@ -94,6 +128,7 @@ class RgbdLoopConfig:
     path: LoopPathConfig = field(default_factory=LoopPathConfig)
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(objects=8))
     noise: LoopNoiseConfig = field(default_factory=LoopNoiseConfig)
+    realism: LoopRealismConfig = field(default_factory=LoopRealismConfig)
     tracking: CameraTrackingParams = field(default_factory=CameraTrackingParams)
     goals: LoopGoalsConfig = field(default_factory=LoopGoalsConfig)
     depth_scale: float = DEFAULT_DEPTH_SCALE
@@ -138,6 +173,8 @@ def _render(config: RgbdLoopConfig, ctx: RunContext, folder) -> tuple[Trajectory
                               camera_fovy_deg=cam.fovy_deg, offscreen_size=(cam.width, cam.height))
     scene = build_orbit_scene(params, ctx.rng(0))
     noise_rng = ctx.rng(1)
+    sensor_rng = ctx.rng(2)
+    real = config.realism
     noise = DepthNoiseParams(max_range_m=config.noise.max_range_m)
     poses = loop_poses(config.path, n)
     stamps = np.arange(n) / config.path.fps
@@ -152,8 +189,14 @@ def _render(config: RgbdLoopConfig, ctx: RunContext, folder) -> tuple[Trajectory
                 if config.noise.enabled:
                     # the orbit scene has no thin parts: no label drops out as thin
                     depth = carmine_depth_noise(depth, np.zeros_like(f.labels), noise_rng, noise)
+                depth = (depth * np.float32(1 + real.depth_scale_error)).astype(np.float32)
+                gain = 1.0 + real.exposure_jitter * sensor_rng.standard_normal()
+                rgb = f.rgb.astype(np.float32) * np.float32(gain)
+                if real.image_noise > 0:
+                    rgb += sensor_rng.normal(0.0, real.image_noise, rgb.shape).astype(np.float32)
+                rgb = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
                 ctx.progress(i + 1, n, "rendering")
-                yield RGBDFrame(float(t), f.rgb, depth, f.intrinsics)
+                yield RGBDFrame(float(t), rgb, depth, f.intrinsics)
 
     written = write_tum_rgbd(folder, frames(), groundtruth=truth, depth_scale=config.depth_scale)
     return truth, written
@@ -164,6 +207,10 @@ def _track(folder, config: RgbdLoopConfig, params: CameraTrackingParams, truth: 
     """Stream the recording through the tracker; errors of the graph and the chain."""
     seq = TumRgbdSequence(folder, depth_scale=config.depth_scale)
     n = len(seq)
+    k = seq.intrinsics
+    assert k is not None        # written with the recording
+    e = config.realism.focal_error
+    tracker_k = dataclasses.replace(k, fx=k.fx * (1 + e), fy=k.fy * (1 + e))
 
     def frames():
         for i, f in enumerate(seq):
@@ -171,7 +218,8 @@ def _track(folder, config: RgbdLoopConfig, params: CameraTrackingParams, truth: 
             yield f
 
     t0 = time.perf_counter()
-    res = track_sequence(frames(), params=params, world_from_camera0=truth.pose(0).matrix)
+    res = track_sequence(frames(), tracker_k, params=params,
+                         world_from_camera0=truth.pose(0).matrix)
     elapsed = time.perf_counter() - t0
     ctx.timings[f"tracking_{label.replace(' ', '_')}_s"] = elapsed
     ctx.timings[f"tracking_{label.replace(' ', '_')}_s_per_frame"] = elapsed / max(n, 1)
@@ -237,7 +285,11 @@ def run(config: RgbdLoopConfig, ctx: RunContext) -> RunOutcome:
         f"- {config.frames} frames ({config.path.duration_s:g} s at {config.path.fps:g} fps) "
         f"of {config.camera.width}x{config.camera.height} RGB-D, {config.path.laps:g} laps "
         f"({length:.1f} m) around the table-top of `rgbd-orbit`; depth noise: "
-        f"{noise}. Recording in `recording/` (TUM RGB-D), streamed back for every run.",
+        f"{noise}. Sensor realism: intrinsics off by {100 * config.realism.focal_error:g} %, "
+        f"depth scale by {100 * config.realism.depth_scale_error:g} %, exposure jitter "
+        f"{100 * config.realism.exposure_jitter:g} %, colour noise "
+        f"{config.realism.image_noise:g} levels. Recording in `recording/` (TUM RGB-D), "
+        "streamed back for every run.",
         f"- Tracker: DVO-SLAM keyframes and pose graph; loop closure tries "
         f"{kp.loop_closure_candidates} older keyframes per new one within "
         f"{kp.loop_search_radius_m:g} m and {kp.loop_max_angle_deg:g} deg, appearance check "
