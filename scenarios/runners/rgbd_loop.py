@@ -1,9 +1,11 @@
 """``rgbd-loop``: a long simulated RGB-D loop, tracked with and without loop closure.
 
-Source: :mod:`sim.orbit_scene` (the ``rgbd-orbit`` table-top), the camera flown around it for
-``path.laps`` laps in ``path.duration_s`` with its radius and height varying
+Source (``world``): :mod:`sim.orbit_scene` (the ``rgbd-orbit`` table-top), the camera flown
+around it for ``path.laps`` laps in ``path.duration_s`` with its radius and height varying
 (:func:`loop_poses`), colour rendered, depth through the structured-light noise model of
-:mod:`sim.depth_noise` (Carmine 1.09 noise, Kinect v1 range to ``noise.max_range_m``). The
+:mod:`sim.depth_noise` (Carmine 1.09 noise, Kinect v1 range to ``noise.max_range_m``); or the
+mock pineapple field of :mod:`sim.field` walked round its bed (:func:`field_loop_poses`) with
+the Carmine 1.09 of 6.3.1. The
 frames are written as a TUM RGB-D folder while they are rendered, and every tracking run
 streams them back from it: no run holds the sequence in memory.
 
@@ -25,13 +27,14 @@ without it shown beside.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from algorithms.checks import NON_NEGATIVE, POSITIVE, Interval, validated
+from algorithms.checks import NON_NEGATIVE, POSITIVE, Interval, coerce_enum, validated
 from algorithms.reconstruction.odometry import CameraTrackingParams, track_sequence
 from algorithms.trajectory_metrics import trajectory_errors
 from algorithms.types import Pose, RGBDFrame, Trajectory
@@ -40,7 +43,8 @@ from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
 from scenarios.runners.rgbd_orbit import CameraConfig, SceneConfig
 
-__all__ = ["LoopPathConfig", "RgbdLoopConfig", "loop_poses", "run"]
+__all__ = ["FieldLoopConfig", "LoopPathConfig", "LoopWorld", "RgbdLoopConfig",
+           "field_loop_poses", "loop_poses", "run"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,6 +70,35 @@ class LoopPathConfig:
     height_wobble_m: float = 0.15
     wobble_cycles: float = 3.0
     start_deg: float = 20.0
+
+
+class LoopWorld(enum.StrEnum):
+    """Which world the loop is flown in."""
+
+    #: the ``rgbd-orbit`` table-top (objects on a checkered floor), the camera at room scale
+    TABLE_TOP = "table-top"
+    #: the mock pineapple field of 6.3.1, walked around with the Carmine (0.35-1.4 m)
+    MOCK_FIELD = "mock-field"
+
+
+@dataclass(frozen=True, kw_only=True)
+@validated(camera_semi_axes_m=POSITIVE, target_semi_axes_m=NON_NEGATIVE,
+           camera_height_m=POSITIVE)
+class FieldLoopConfig:
+    """The walk around the mock field's bed (``world: mock-field``).
+
+    The camera moves on an ellipse round the bed centre (semi-axes ``camera_semi_axes_m``,
+    height ``camera_height_m``) and looks at the point of an inner ellipse over the plants
+    (``target_semi_axes_m``, height ``target_height_m``) at the same angle: about 1 m from the
+    plants, inside the Carmine's 1.4 m. ``path.laps`` (2: walked twice around),
+    ``path.duration_s``, ``path.fps`` and ``path.start_deg`` apply; the other path settings are
+    the table-top's.
+    """
+
+    camera_semi_axes_m: tuple[float, float] = (2.2, 1.15)
+    target_semi_axes_m: tuple[float, float] = (1.4, 0.35)
+    camera_height_m: float = 0.9
+    target_height_m: float = 0.3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -124,8 +157,10 @@ class LoopGoalsConfig:
 class RgbdLoopConfig:
     """Configuration of the ``rgbd_loop`` runner."""
 
+    world: LoopWorld = LoopWorld.TABLE_TOP
     camera: CameraConfig = field(default_factory=CameraConfig)
     path: LoopPathConfig = field(default_factory=LoopPathConfig)
+    field_loop: FieldLoopConfig = field(default_factory=FieldLoopConfig)
     scene: SceneConfig = field(default_factory=lambda: SceneConfig(objects=8))
     noise: LoopNoiseConfig = field(default_factory=LoopNoiseConfig)
     realism: LoopRealismConfig = field(default_factory=LoopRealismConfig)
@@ -134,6 +169,7 @@ class RgbdLoopConfig:
     depth_scale: float = DEFAULT_DEPTH_SCALE
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "world", coerce_enum("world", self.world, LoopWorld))
         if self.path.radius_wobble_m >= self.path.radius_m:
             raise ConfigError(f"path.radius_wobble_m ({self.path.radius_wobble_m}) must be below "
                               f"path.radius_m ({self.path.radius_m})")
@@ -161,42 +197,74 @@ def loop_poses(path: LoopPathConfig, frames: int) -> list[Pose]:
             for a, r, h in zip(angle, radius, height)]
 
 
-def _render(config: RgbdLoopConfig, ctx: RunContext, folder) -> tuple[Trajectory, int]:
-    """Render the loop into a TUM folder, frame by frame; the true trajectory."""
+def field_loop_poses(path: LoopPathConfig, walk: FieldLoopConfig, frames: int) -> list[Pose]:
+    """Camera poses of the walk round the mock field's bed (:class:`FieldLoopConfig`)."""
+    from sim.orbit_scene import look_at
+
+    s = np.arange(frames) / frames
+    angle = math.radians(path.start_deg) + 2 * math.pi * path.laps * s
+    (ax, ay), (tx, ty) = walk.camera_semi_axes_m, walk.target_semi_axes_m
+    return [look_at([ax * math.cos(a), ay * math.sin(a), walk.camera_height_m],
+                    [tx * math.cos(a), ty * math.sin(a), walk.target_height_m]) for a in angle]
+
+
+def _field_frames(config: RgbdLoopConfig, ctx: RunContext, poses: list[Pose]):
+    """Rendered frames of the mock field (its Carmine depth noise): (rgb, depth, intrinsics)."""
+    from sim.field import FieldCameraParams, FieldParams, build_field
+
+    world = build_field(FieldParams.mock(), ctx.seeds.spawn(1)[0])
+    cam = FieldCameraParams.carmine(width=config.camera.width, height=config.camera.height)
+    rng = ctx.rng(1)
+    for k, pose in enumerate(poses):
+        f = world.render(pose, cam, index=k, rng=rng)
+        assert f.depth_m is not None          # the Carmine has a depth sensor
+        yield f.rgb, f.depth_m, f.intrinsics
+
+
+def _table_top_frames(config: RgbdLoopConfig, ctx: RunContext, poses: list[Pose]):
+    """Rendered frames of the table-top, depth through the configured noise."""
     from sim.depth_noise import DepthNoiseParams, carmine_depth_noise
     from sim.orbit_scene import OrbitSceneParams, build_orbit_scene
     from sim.render import Renderer
 
     cam = config.camera
-    n = config.frames
     params = OrbitSceneParams(objects=config.scene.objects, spread_m=config.scene.spread_m,
                               camera_fovy_deg=cam.fovy_deg, offscreen_size=(cam.width, cam.height))
     scene = build_orbit_scene(params, ctx.rng(0))
     noise_rng = ctx.rng(1)
-    sensor_rng = ctx.rng(2)
-    real = config.realism
     noise = DepthNoiseParams(max_range_m=config.noise.max_range_m)
-    poses = loop_poses(config.path, n)
+    with Renderer(scene, cam.width, cam.height) as renderer:
+        for pose in poses:
+            scene.place_camera_rig("rig", "rgbd", pose)
+            f = renderer.render("rgbd")
+            depth = f.depth_m
+            if config.noise.enabled:
+                # the orbit scene has no thin parts: no label drops out as thin
+                depth = carmine_depth_noise(depth, np.zeros_like(f.labels), noise_rng, noise)
+            yield f.rgb, depth, f.intrinsics
+
+
+def _render(config: RgbdLoopConfig, ctx: RunContext, folder) -> tuple[Trajectory, int]:
+    """Render the loop into a TUM folder, frame by frame; the true trajectory."""
+    n = config.frames
+    poses = (field_loop_poses(config.path, config.field_loop, n)
+             if config.world is LoopWorld.MOCK_FIELD else loop_poses(config.path, n))
     stamps = np.arange(n) / config.path.fps
     truth = Trajectory.from_poses(stamps, poses)
+    sensor_rng = ctx.rng(2)
+    real = config.realism
+    source = (_field_frames if config.world is LoopWorld.MOCK_FIELD else _table_top_frames)
 
     def frames():
-        with Renderer(scene, cam.width, cam.height) as renderer:
-            for i, (t, pose) in enumerate(zip(stamps, poses)):
-                scene.place_camera_rig("rig", "rgbd", pose)
-                f = renderer.render("rgbd")
-                depth = f.depth_m
-                if config.noise.enabled:
-                    # the orbit scene has no thin parts: no label drops out as thin
-                    depth = carmine_depth_noise(depth, np.zeros_like(f.labels), noise_rng, noise)
-                depth = (depth * np.float32(1 + real.depth_scale_error)).astype(np.float32)
-                gain = 1.0 + real.exposure_jitter * sensor_rng.standard_normal()
-                rgb = f.rgb.astype(np.float32) * np.float32(gain)
-                if real.image_noise > 0:
-                    rgb += sensor_rng.normal(0.0, real.image_noise, rgb.shape).astype(np.float32)
-                rgb = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
-                ctx.progress(i + 1, n, "rendering")
-                yield RGBDFrame(float(t), rgb, depth, f.intrinsics)
+        for i, (t, (rgb, depth, k)) in enumerate(zip(stamps, source(config, ctx, poses))):
+            depth = (depth * np.float32(1 + real.depth_scale_error)).astype(np.float32)
+            gain = 1.0 + real.exposure_jitter * sensor_rng.standard_normal()
+            col = rgb.astype(np.float32) * np.float32(gain)
+            if real.image_noise > 0:
+                col += sensor_rng.normal(0.0, real.image_noise, col.shape).astype(np.float32)
+            col = np.clip(np.rint(col), 0, 255).astype(np.uint8)
+            ctx.progress(i + 1, n, "rendering")
+            yield RGBDFrame(float(t), col, depth, k)
 
     written = write_tum_rgbd(folder, frames(), groundtruth=truth, depth_scale=config.depth_scale)
     return truth, written
@@ -278,14 +346,18 @@ def run(config: RgbdLoopConfig, ctx: RunContext) -> RunOutcome:
         return (f"| {name} | {1000 * r['ate_rmse_m']:.2f} | {1000 * r['ate_max_m']:.2f} | "
                 f"{1000 * r['end_drift_m']:.2f} | {1000 * r['rpe_trans_rmse_m']:.3f} |")
 
-    noise = (f"Carmine model, range to {config.noise.max_range_m:g} m" if config.noise.enabled
+    field_world = config.world is LoopWorld.MOCK_FIELD
+    noise = ("the Carmine 1.09's, 0.35-1.4 m" if field_world else
+             f"Carmine model, range to {config.noise.max_range_m:g} m" if config.noise.enabled
              else "none")
+    where = ("around the mock pineapple field's bed (6.3.1)" if field_world
+             else "around the table-top of `rgbd-orbit`")
     report = "\n".join([
         "## What was run", "",
         f"- {config.frames} frames ({config.path.duration_s:g} s at {config.path.fps:g} fps) "
         f"of {config.camera.width}x{config.camera.height} RGB-D, {config.path.laps:g} laps "
-        f"({length:.1f} m) around the table-top of `rgbd-orbit`; depth noise: "
-        f"{noise}. Sensor realism: intrinsics off by {100 * config.realism.focal_error:g} %, "
+        f"({length:.1f} m) {where}; depth noise: {noise}. Sensor realism: intrinsics off "
+        f"by {100 * config.realism.focal_error:g} %, "
         f"depth scale by {100 * config.realism.depth_scale_error:g} %, exposure jitter "
         f"{100 * config.realism.exposure_jitter:g} %, colour noise "
         f"{config.realism.image_noise:g} levels. Recording in `recording/` (TUM RGB-D), "
