@@ -31,13 +31,15 @@ import enum
 import math
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from algorithms.checks import NON_NEGATIVE, POSITIVE, Interval, coerce_enum, validated
 from algorithms.reconstruction.odometry import CameraTrackingParams, track_sequence
 from algorithms.trajectory_metrics import trajectory_errors
-from algorithms.types import Pose, RGBDFrame, Trajectory
+from algorithms.types import CameraIntrinsics, Pose, RGBDFrame, Trajectory
 from recordings.tum import DEFAULT_DEPTH_SCALE, TumRgbdSequence, write_tum_rgbd
 from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
@@ -145,6 +147,44 @@ class LoopRealismConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(depth_scale=POSITIVE, max_frames=NON_NEGATIVE)
+class RealSequenceConfig:
+    """A real RGB-D sequence tracked beside the simulated loop, the same two ways.
+
+    Attributes
+    ----------
+    name : str
+    folder : str
+        TUM RGB-D or Redwood / Open3D folder (relative to the working directory).
+    reference : str or None
+        Redwood folders: the ``.log`` trajectory to score against (TUM: ``groundtruth.txt``).
+    intrinsics : list of float or None
+        ``[fx, fy, cx, cy]``; None reads the folder's own (``intrinsics.txt`` / ``camera*.json``).
+    depth_scale : float or None
+        Depth PNG units per metre; None: the reader's (TUM 5000, Redwood 1000).
+    max_frames : int
+        First frames only (0: all).
+    """
+
+    name: str
+    folder: str
+    reference: str | None = None
+    intrinsics: list[float] | None = None
+    depth_scale: float | None = None
+    max_frames: int = 0
+
+
+def _shared_sequences() -> list[RealSequenceConfig]:
+    root = "../shared/data/rgbd"
+    icl = f"{root}/iclnuim_aug_livingroom1_clean_211f_open3d/reconstruction_system/" \
+          "livingroom1_clean_micro"
+    return [RealSequenceConfig(name="icl_livingroom1", folder=icl,
+                               reference=f"{icl}/test_scene/trajectory.log"),
+            RealSequenceConfig(name="tum_fr1_desk_9f", folder=f"{root}/tum_fr1_desk_9f",
+                               intrinsics=[517.3, 516.5, 318.6, 255.3])]
+
+
+@dataclass(frozen=True, kw_only=True)
 @validated(ate_max_m=POSITIVE)
 class LoopGoalsConfig:
     """The issue's bar: ATE with loop closure at most ``ate_max_m`` (5 mm)."""
@@ -166,6 +206,7 @@ class RgbdLoopConfig:
     realism: LoopRealismConfig = field(default_factory=LoopRealismConfig)
     tracking: CameraTrackingParams = field(default_factory=CameraTrackingParams)
     goals: LoopGoalsConfig = field(default_factory=LoopGoalsConfig)
+    real: list[RealSequenceConfig] = field(default_factory=_shared_sequences)
     depth_scale: float = DEFAULT_DEPTH_SCALE
 
     def __post_init__(self) -> None:
@@ -270,27 +311,23 @@ def _render(config: RgbdLoopConfig, ctx: RunContext, folder) -> tuple[Trajectory
     return truth, written
 
 
-def _track(folder, config: RgbdLoopConfig, params: CameraTrackingParams, truth: Trajectory,
-           ctx: RunContext, label: str) -> dict:
-    """Stream the recording through the tracker; errors of the graph and the chain."""
-    seq = TumRgbdSequence(folder, depth_scale=config.depth_scale)
-    n = len(seq)
-    k = seq.intrinsics
-    assert k is not None        # written with the recording
-    e = config.realism.focal_error
-    tracker_k = dataclasses.replace(k, fx=k.fx * (1 + e), fy=k.fy * (1 + e))
+def _track(seq, k: CameraIntrinsics, params: CameraTrackingParams, truth: Trajectory,
+           ctx: RunContext, label: str, frames: int | None = None) -> dict:
+    """Stream a sequence through the tracker; errors of the graph and the chain."""
+    n = len(seq) if frames is None else min(frames, len(seq))
 
-    def frames():
-        for i, f in enumerate(seq):
+    def stream():
+        for i in range(n):
             ctx.progress(i + 1, n, f"tracking ({label})")
-            yield f
+            yield seq.frame(i)
 
+    key = label.replace(" ", "_")
     t0 = time.perf_counter()
-    res = track_sequence(frames(), tracker_k, params=params,
-                         world_from_camera0=truth.pose(0).matrix)
+    res = track_sequence(stream(), k, params=params,
+                         world_from_camera0=truth.interpolate(seq.pairs[0].t_rgb).matrix)
     elapsed = time.perf_counter() - t0
-    ctx.timings[f"tracking_{label.replace(' ', '_')}_s"] = elapsed
-    ctx.timings[f"tracking_{label.replace(' ', '_')}_s_per_frame"] = elapsed / max(n, 1)
+    ctx.timings[f"tracking_{key}_s"] = elapsed
+    ctx.timings[f"tracking_{key}_s_per_frame"] = elapsed / max(n, 1)
     out = {"keyframes": len(res.keyframes),
            "edges": {k: sum(e.kind == k for e in res.edges)
                      for k in ("odometry", "loop", "loop_closure")},
@@ -298,11 +335,60 @@ def _track(folder, config: RgbdLoopConfig, params: CameraTrackingParams, truth: 
            "keyframe_store_mb": res.keyframe_store_bytes / 2 ** 20}
     for name, traj in (("graph", res.trajectory), ("chain", res.odometry_trajectory)):
         e = trajectory_errors(traj, truth)
+        end = truth.interpolate(traj.t_s[-1]).translation
         out[name] = {"ate_rmse_m": e.ate_rmse_m, "ate_max_m": e.ate_max_m,
-                     "end_drift_m": float(np.linalg.norm(traj.positions_m[-1]
-                                                         - truth.positions_m[-1])),
+                     "end_drift_m": float(np.linalg.norm(traj.positions_m[-1] - end)),
                      "rpe_trans_rmse_m": e.rpe_trans_rmse_m}
     out["_trajectories"] = (res.trajectory, res.odometry_trajectory)
+    return out
+
+
+def _path_length_m(traj: Trajectory, t_start: float, t_end: float) -> float:
+    """Length of the path between two times (the reference's samples between them)."""
+    keep = (traj.t_s >= t_start - 1e-9) & (traj.t_s <= t_end + 1e-9)
+    p = np.vstack([traj.interpolate(t_start).translation, traj.positions_m[keep],
+                   traj.interpolate(t_end).translation])
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1)))
+
+
+def _real(config: RgbdLoopConfig, ctx: RunContext, params: dict[str, CameraTrackingParams]
+          ) -> dict:
+    """Each real sequence tracked with and without loop closure (skipped when absent)."""
+    from recordings.redwood import RedwoodSequence, is_redwood_folder
+
+    out: dict = {}
+    for r in config.real:
+        folder = Path(r.folder)
+        if not folder.is_dir():
+            out[r.name] = {"skipped": f"{folder} not found"}
+            continue
+        extra = {} if r.depth_scale is None else {"depth_scale": r.depth_scale}
+        if is_redwood_folder(folder):
+            seq: Any = RedwoodSequence(folder, groundtruth=r.reference, **extra)
+        else:
+            seq = TumRgbdSequence(folder, missing="skip", **extra)
+        k0 = seq.intrinsics if r.intrinsics is None else None
+        if k0 is None:
+            if r.intrinsics is None or len(r.intrinsics) != 4:
+                raise ConfigError(f"real.{r.name}.intrinsics: expected [fx, fy, cx, cy]")
+            h, w = seq.read_rgb(0).shape[:2]
+            k0 = CameraIntrinsics(w, h, *map(float, r.intrinsics))
+            if isinstance(seq, TumRgbdSequence):
+                seq = TumRgbdSequence(folder, missing="skip", intrinsics=k0, **extra)
+            else:
+                seq = RedwoodSequence(folder, groundtruth=r.reference, intrinsics=k0, **extra)
+        if seq.groundtruth is None:
+            out[r.name] = {"skipped": "no reference trajectory"}
+            continue
+        n = len(seq) if r.max_frames == 0 else min(r.max_frames, len(seq))
+        runs = {name: _track(seq, k0, p, seq.groundtruth, ctx, f"{r.name} {name}", n)
+                for name, p in params.items()}
+        for v in runs.values():
+            v.pop("_trajectories")
+        length = _path_length_m(seq.groundtruth, seq.pairs[0].t_rgb, seq.pairs[n - 1].t_rgb)
+        out[r.name] = {"frames": n, "path_length_m": length,
+                       "reference": "groundtruth.txt" if isinstance(seq, TumRgbdSequence)
+                       else Path(str(r.reference)).name, **runs}
     return out
 
 
@@ -319,11 +405,17 @@ def run(config: RgbdLoopConfig, ctx: RunContext) -> RunOutcome:
                           "off; the scenario compares with and without, give at least 1")
     window = dataclasses.replace(config.tracking,
                                  keyframes=dataclasses.replace(kp, loop_closure_candidates=0))
-    runs = {"loop_closure": _track(folder, config, config.tracking, truth, ctx, "loop closure"),
-            "window_only": _track(folder, config, window, truth, ctx, "window only")}
+    seq = TumRgbdSequence(folder, depth_scale=config.depth_scale)
+    k = seq.intrinsics
+    assert k is not None        # written with the recording
+    e = config.realism.focal_error
+    tracker_k = dataclasses.replace(k, fx=k.fx * (1 + e), fy=k.fy * (1 + e))
+    runs = {"loop_closure": _track(seq, tracker_k, config.tracking, truth, ctx, "loop closure"),
+            "window_only": _track(seq, tracker_k, window, truth, ctx, "window only")}
+    real = _real(config, ctx, {"loop_closure": config.tracking, "window_only": window})
     trajs = {name: r.pop("_trajectories") for name, r in runs.items()}
     lc, wo = runs["loop_closure"], runs["window_only"]
-    length = float(np.sum(np.linalg.norm(np.diff(truth.positions_m, axis=0), axis=1)))
+    length = _path_length_m(truth, float(truth.t_s[0]), float(truth.t_s[-1]))
     metrics = {
         "frames": {"rendered": config.frames, "written": written},
         "path": {"length_m": length, "duration_s": config.path.duration_s,
@@ -331,6 +423,7 @@ def run(config: RgbdLoopConfig, ctx: RunContext) -> RunOutcome:
         "with_loop_closure": lc,
         "window_only": wo,
         "chain": wo["chain"],
+        "real": real,
         "goals": {"ate_max_m": config.goals.ate_max_m,
                   "met": bool(lc["graph"]["ate_rmse_m"] <= config.goals.ate_max_m)},
     }
@@ -373,12 +466,38 @@ def run(config: RgbdLoopConfig, ctx: RunContext) -> RunOutcome:
         row("odometry chain", wo["chain"]), "",
         f"Goal: ATE <= {1000 * config.goals.ate_max_m:g} mm with loop closure: "
         f"**{'met' if metrics['goals']['met'] else 'not met'}**.", "",
+        *_real_section(lc, wo, length, real),
         f"Keyframes {lc['keyframes']}; edges {lc['edges']}; keyframe store "
         f"{lc['keyframe_store_mb']:.1f} MB; tracking "
         f"{ctx.timings['tracking_loop_closure_s_per_frame']:.3f} s/frame with loop closure, "
         f"{ctx.timings['tracking_window_only_s_per_frame']:.3f} s/frame without (`timing.json`).",
     ])
     return RunOutcome(metrics, report, plots, passed)
+
+
+def _real_section(lc: dict, wo: dict, length_m: float, real: dict) -> list[str]:
+    """The simulated loop beside the real sequences, the same measures (markdown lines)."""
+    def cells(name: str, frames: str, length: float, a: dict, b: dict, ref: str) -> str:
+        chain = b["chain"]["ate_rmse_m"]
+        return (f"| {name} | {frames} | {length:.2f} | {1000 * a['graph']['ate_rmse_m']:.2f} | "
+                f"{1000 * b['graph']['ate_rmse_m']:.2f} | {1000 * chain:.2f} | "
+                f"{1000 * chain / max(length, 1e-9):.2f} | {ref} |")
+
+    lines = ["", "## Simulated beside real", "",
+             "The same tracker, the same two ways, on the shared real sequences (none of them "
+             "revisits a place, so loop closure has little to close there). Chain ATE per metre "
+             "of path is the drift measure the simulated and real figures share.", "",
+             "| sequence | frames | path [m] | ATE loop closure [mm] | ATE window only [mm] | "
+             "chain ATE [mm] | chain ATE per m [mm/m] | against |",
+             "|---|---|---|---|---|---|---|---|",
+             cells("simulated loop (this run)", "-", length_m, lc, wo, "rendered truth")]
+    for name, r in real.items():
+        if "skipped" in r:
+            lines.append(f"| {name} | skipped: {r['skipped']} | | | | | | |")
+            continue
+        lines.append(cells(name, str(r["frames"]), r["path_length_m"], r["loop_closure"],
+                           r["window_only"], r["reference"]))
+    return lines + [""]
 
 
 def _plot(ctx: RunContext, truth: Trajectory, estimates: dict[str, Trajectory]) -> str:

@@ -14,7 +14,7 @@ from scenarios.runner import resolve_config, run_scenario
 SMALL = {
     "rgbd_orbit": ["camera.width=160", "camera.height=120", "orbit.frames=5"],
     "rgbd_loop": ["camera.width=160", "camera.height=120", "path.duration_s=2.4",
-                  "path.laps=0.25"],
+                  "path.laps=0.25", "real=[]"],
     "pursuit": ["flight.duration_s=0.6", "sample_frames=2"],
     "pursuit_fit": ["training_seeds=[1001]", "noise_levels=[0.1]", "flight.duration_s=2",
                     "max_iterations=1"],
