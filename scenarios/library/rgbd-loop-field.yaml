@@ -8,8 +8,9 @@ description: >
   against the rendered truth.
 tags: [reconstruction, rgbd, loop-closure, slow]
 seed: 1
-# nothing is tuned on this scenario (the thresholds were set on none of its seeds)
-tuning_seeds: []
+# seed 2 chose the tracker's default motion prior (constant velocity; confirmed on seed 4):
+# KeyframeParams.motion_prior. The loop-closure thresholds were set on none of its seeds.
+tuning_seeds: [2]
 config:
   world: mock-field
   path: {laps: 2.0}

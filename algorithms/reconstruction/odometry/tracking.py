@@ -95,6 +95,7 @@ from algorithms.types import CameraIntrinsics, Pose, RGBDFrame, Trajectory
 
 __all__ = [
     "CameraTrackingParams",
+    "MotionPrior",
     "DvoTracker",
     "KeyframeParams",
     "OdometryEngine",
@@ -105,6 +106,15 @@ __all__ = [
 
 #: Information given to a graph edge whose covariance could not be inverted (per rad^2, m^2).
 _NO_INFORMATION = 1e-6
+
+
+class MotionPrior(enum.StrEnum):
+    """Where :class:`DvoTracker` starts each frame's odometry (a ``str`` enum)."""
+
+    #: the previous frame's pose relative to the keyframe (DVO-SLAM's tracker)
+    CONSTANT_POSITION = "constant_position"
+    #: that pose moved on by the last frame-to-frame motion (a constant-velocity model)
+    CONSTANT_VELOCITY = "constant_velocity"
 
 
 class OdometryEngine(enum.StrEnum):
@@ -164,6 +174,13 @@ class KeyframeParams:
         these (0.05 m, 5 degrees: the RANSAC inlier distance and a margin).
     optimize_on_loop : bool
         Optimise the keyframe graph as soon as a loop edge is accepted.
+    motion_prior : MotionPrior
+        Start of each frame's odometry: that pose moved on by the last frame-to-frame motion
+        (``constant_velocity``, default) or the previous frame's pose (``constant_position``,
+        DVO-SLAM's tracker). Chosen on ``rgbd-loop-field`` seed 2 (ATE with loop closure 15.7
+        to 5.4 mm, window only 242 to 7.7 mm) and confirmed on seed 4 (10.3 to 6.0 mm, 70 to
+        7.9 mm); on ``rgbd-loop`` seed 3, ICL-NUIM and TUM fr1/desk the ATE is unchanged and DVO
+        needs 5-25 % fewer iterations (session note of 2026-12-24).
     """
 
     min_entropy_ratio: float = 0.91
@@ -183,9 +200,12 @@ class KeyframeParams:
     loop_agreement_m: float = 0.05
     loop_agreement_deg: float = 5.0
     optimize_on_loop: bool = True
+    motion_prior: MotionPrior = MotionPrior.CONSTANT_VELOCITY
 
     def __post_init__(self) -> None:
         o = "KeyframeParams"
+        object.__setattr__(self, "motion_prior",
+                           coerce_enum(f"{o}.motion_prior", self.motion_prior, MotionPrior))
         for name in ("min_entropy_ratio", "min_constraint_ratio", "loop_min_entropy_ratio",
                      "loop_min_constraint_ratio", "loop_max_angle_deg", "loop_consistency_m",
                      "loop_consistency_deg", "loop_drift_per_m", "loop_drift_deg_per_m",
@@ -333,6 +353,7 @@ class DvoTracker:
         self._path_m: list[float] = []        # path length along the keyframe chain
         self._kf: _Keyframe | None = None
         self._last_rel = np.eye(4)            # current frame from keyframe, previous frame
+        self._velocity = np.eye(4)            # camera_t from camera_t-1, last tracked pair
         self._prev: tuple[int, Any, NDArray, OdometryResult] | None = None
         self._first_entropy = math.nan
         self._first_valid = math.nan
@@ -361,6 +382,12 @@ class DvoTracker:
         if self.params.engine is OdometryEngine.DVO:
             return dvo_odometry(source, target, self.intrinsics, self.params.dvo, init)
         return open3d_odometry(source, target, self.intrinsics, self.params.open3d, init)
+
+    def _predicted(self, last_rel: NDArray) -> NDArray:
+        """Start of the next odometry: ``last_rel``, moved on by the motion prior."""
+        if self.params.keyframes.motion_prior is MotionPrior.CONSTANT_VELOCITY:
+            return _orthonormalize(self._velocity @ last_rel)
+        return last_rel
 
     def _loop_closing(self) -> bool:
         return self.params.keyframes.loop_closure_candidates > 0
@@ -516,9 +543,10 @@ class DvoTracker:
                              keyframe_from_camera=np.eye(4))
         kf = self._kf
         kf_pose = self.keyframe_poses[kf.node]
-        res = self._odometry(kf.frame, prepared, self._last_rel)
+        res = self._odometry(kf.frame, prepared, self._predicted(self._last_rel))
         if not res:
             rel_inv = np.linalg.inv(self._last_rel)
+            self._velocity = np.eye(4)
             return TrackStep(index, kf_pose @ rel_inv, kf.index, False, None, math.nan, (),
                              res.reason, keyframe_from_camera=rel_inv)
         rel = res.target_from_source                      # frame from keyframe
@@ -530,6 +558,7 @@ class DvoTracker:
         else:
             ratio = _entropy_ratio(res.entropy, self._first_entropy)
         kp = self.params.keyframes
+        self._velocity = rel @ np.linalg.inv(self._last_rel)
         new_kf = (ratio < kp.min_entropy_ratio
                   or float(np.linalg.norm(rel[:3, 3])) > kp.max_translation_m
                   or res.valid_fraction < kp.min_constraint_ratio * self._first_valid)
@@ -555,12 +584,13 @@ class DvoTracker:
         new = self._new_keyframe(p_index, p_frame, p_pose)
         edges = self._keyframe_edges(kf, new, p_res)
         new_pose = self.keyframe_poses[new.node]
-        res = self._odometry(new.frame, prepared, np.eye(4))
+        res = self._odometry(new.frame, prepared, self._predicted(np.eye(4)))
         if not res:
             return TrackStep(index, new_pose.copy(), new.index, False, None, math.nan,
                              edges, res.reason, keyframe_from_camera=np.eye(4))
         rel = res.target_from_source
         pose = new_pose @ np.linalg.inv(rel)
+        self._velocity = rel
         self._first_entropy = res.entropy
         self._first_valid = res.valid_fraction
         self._last_rel = rel

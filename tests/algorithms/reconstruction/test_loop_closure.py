@@ -169,3 +169,20 @@ def test_tracker_keeps_compact_keyframes_only():
                      for lv in full.levels.values())
     assert len(tracker.keyframes) >= 3
     assert tracker.stored_bytes < 0.25 * full_bytes * len(tracker.keyframes)
+
+
+def test_constant_velocity_prior_starts_nearer_the_motion():
+    """Steady 3 cm steps: starting each frame from the last motion needs fewer Gauss-Newton
+    iterations than starting from the previous pose, at the same accuracy."""
+    runs = {}
+    for prior in ("constant_position", "constant_velocity"):
+        kp = KeyframeParams(loop_closure_candidates=0, motion_prior=prior)
+        res = track_sequence(_frames()[:8], params=CameraTrackingParams(keyframes=kp),
+                             world_from_camera0=np.eye(4))
+        err = max(_errors(res.trajectory.pose(i).matrix, g)[0]
+                  for i, g in enumerate(_path()[:8]))
+        runs[prior] = (sum(o.iterations for o in res.odometry if o), err)
+    (its_p, err_p), (its_v, err_v) = runs["constant_position"], runs["constant_velocity"]
+    assert its_v < its_p and err_v < 1.0 and err_p < 1.0, runs
+    with pytest.raises(ValidationError, match="motion_prior"):
+        KeyframeParams(motion_prior="newton")
