@@ -28,6 +28,7 @@ SIGNED = {
     "PursueConfig": {"navdata_offset_s"},       # a clock offset
     "OrbitConfig": {"height_m", "sweep_deg", "target_height_m"},  # heights and a direction
     "LoopPathConfig": {"height_m", "target_height_m", "start_deg"},  # heights and a direction
+    "FieldLoopConfig": {"target_height_m"},    # a height
     "ArDroneParams": {"camera_pos_m"},          # a position in the body frame
     "DepthNoiseParams": {"axial_z0_m"},         # the offset of the axial noise model
     "FlameParams": {"base_uv"},                 # image coordinates (may start off-frame)

@@ -313,8 +313,11 @@ def _normal_equations(ev: _Eval, w: NDArray, scale: NDArray) -> tuple[NDArray, N
         elif k == d - 1:
             parts.append((ev.g[k], ev.r[k], u[k, k] * sw))
         else:
-            a = sum(u[k, j] * ev.g[j] for j in range(k, d))
-            r = sum(u[k, j] * ev.r[j] for j in range(k, d))
+            a = u[k, k] * ev.g[k]
+            r = u[k, k] * ev.r[k]
+            for j in range(k + 1, d):
+                a = a + u[k, j] * ev.g[j]
+                r = r + u[k, j] * ev.r[j]
             parts.append((a, r, sw))
     aug = np.empty((7, m * len(parts)), np.float32)
     for k, (a, r, scale_k) in enumerate(parts):

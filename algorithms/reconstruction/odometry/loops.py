@@ -44,7 +44,7 @@ class AppearanceParams:
     Attributes
     ----------
     features : int
-        ORB features per keyframe at most (OpenCV ``ORB_create(nfeatures)``, its default 500).
+        ORB features per keyframe at most (OpenCV ``ORB.create(nfeatures)``, its default 500).
     ratio : float
         Lowe's ratio test on the two nearest Hamming distances (0.8, Lowe 2004).
     min_matches : int
@@ -149,7 +149,7 @@ def describe_keyframe(gray: NDArray[np.floating], depth_m: NDArray[np.floating],
     """
     params = params or AppearanceParams()
     img = np.clip(np.nan_to_num(gray) * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    orb = cv2.ORB_create(nfeatures=params.features)
+    orb = cv2.ORB.create(nfeatures=params.features)
     keypoints, desc = orb.detectAndCompute(img, None)
     if desc is None or not keypoints:
         return KeyframeAppearance(np.zeros((0, 32), np.uint8), np.zeros((0, 3)))

@@ -259,7 +259,7 @@ class TrackStep:
     entropy_ratio: float
     new_edges: tuple[PoseGraphEdge, ...]
     failure: str | None = None
-    keyframe_from_camera: NDArray[np.float64] | None = None
+    keyframe_from_camera: NDArray[np.floating] | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
