@@ -35,7 +35,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from _report import emit, machine_info, summary_row
-from bench_loop_closure import DEFAULT_DATA, load
+from bench_loop_closure import DEFAULT_DATA, SETS, load
 from bench_odometry import half_frame
 
 from algorithms.reconstruction.odometry import (
@@ -136,7 +136,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
-    ap.add_argument("--sets", default="tum_fr1_desk_9f,icl_livingroom1")
+    ap.add_argument("--sets", default="tum_fr1_desk_9f,icl_livingroom1",
+                    help=f"comma-separated, of {', '.join(SETS)}")
     ap.add_argument("--kind", choices=("shift", "parallax"), default="parallax",
                     help="misregistration: a uniform shift in pixels, or the parallax of a "
                          "colour camera beside the depth camera, baseline in cm (default)")
@@ -155,6 +156,11 @@ def main() -> None:
     except ValueError:
         ap.error(f"--shifts: expected comma-separated numbers, got {args.shifts!r}")
     sets = [s.strip() for s in args.sets.split(",") if s.strip()]
+    for name in sets:
+        if name not in SETS:
+            ap.error(f"--sets: {name!r} is not one of {', '.join(SETS)}")
+    if args.frames < 2:
+        ap.error("--frames: expected at least 2")
     emit(run(args.data, sets, shifts, modes, args.frames, args.kind), args.out)
 
 
