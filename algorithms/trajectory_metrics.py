@@ -47,6 +47,7 @@ __all__ = [
     "MIN_PAIRS",
     "TrajectoryErrors",
     "absolute_trajectory_errors",
+    "end_drift_m",
     "relative_pose_errors",
     "rmse",
     "trajectory_errors",
@@ -233,6 +234,16 @@ def transforms_from_trajectory(trajectory: Trajectory) -> NDArray[np.float64]:
         out[k, :3, :3] = matrix_from_quaternion_wxyz(trajectory.orientations_wxyz[k])
     out[:, :3, 3] = trajectory.positions_m
     return out
+
+
+def end_drift_m(estimate: Trajectory, truth: Trajectory) -> float:
+    """Distance between the estimate's last position and the truth at that time (unaligned).
+
+    With both trajectories started at the same pose, the drift accumulated over the sequence;
+    ``truth`` is interpolated at the estimate's last time stamp.
+    """
+    end = truth.interpolate(float(estimate.t_s[-1])).translation
+    return float(np.linalg.norm(estimate.positions_m[-1] - end))
 
 
 def trajectory_errors(estimate: Trajectory, truth: Trajectory, *, max_diff_s: float = 0.02,

@@ -39,7 +39,6 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 from _report import SHARED_DATA, emit, machine_info, summary_row
 from bench_odometry import TUM_FR1, half_frame
 
@@ -50,7 +49,7 @@ from algorithms.reconstruction.odometry import (
     Open3dOdometryParams,
     track_sequence,
 )
-from algorithms.trajectory_metrics import trajectory_errors
+from algorithms.trajectory_metrics import end_drift_m, trajectory_errors
 from algorithms.types import RGBDFrame, Trajectory
 from recordings.redwood import RedwoodSequence, read_redwood_log
 from recordings.tum import TumRgbdSequence
@@ -76,10 +75,9 @@ def load(name: str, data: Path, frames: int | None) -> tuple[list[RGBDFrame], Tr
 
 def _score(traj: Trajectory, ref: Trajectory) -> dict:
     e = trajectory_errors(traj, ref)
-    start = ref.interpolate(traj.t_s[-1]).translation
     return {"ate_rmse_mm": round(1000 * e.ate_rmse_m, 3),
             "ate_max_mm": round(1000 * e.ate_max_m, 3),
-            "end_drift_mm": round(1000 * float(np.linalg.norm(traj.positions_m[-1] - start)), 3)}
+            "end_drift_mm": round(1000 * end_drift_m(traj, ref), 3)}
 
 
 def run_set(frames: list[RGBDFrame], ref: Trajectory, with_open3d: bool) -> dict:
@@ -98,8 +96,7 @@ def run_set(frames: list[RGBDFrame], ref: Trajectory, with_open3d: bool) -> dict
         res = track_sequence(fr, params=params, world_from_camera0=start)
         elapsed = time.perf_counter() - t0
         row = {"s_per_frame": round(elapsed / len(fr), 4), "keyframes": len(res.keyframes),
-               "edges": {k: sum(e.kind == k for e in res.edges)
-                         for k in ("odometry", "loop", "loop_closure")},
+               "edges": res.edge_counts(),
                "optimisations": res.optimizations, "failures": len(res.failures),
                "keyframe_store_mb": round(res.keyframe_store_bytes / 2 ** 20, 2),
                **_score(res.trajectory, ref)}

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -30,9 +30,10 @@ from algorithms.errors import ValidationError
 from algorithms.types import CameraIntrinsics, Pose, RGBDFrame, Trajectory
 from recordings.errors import RecordingFormatError
 from recordings.text import read_text_file
+from recordings.tum import TumRgbdSequence
 
-__all__ = ["RedwoodPair", "RedwoodSequence", "is_redwood_folder", "read_open3d_intrinsics",
-           "read_redwood_log"]
+__all__ = ["RedwoodPair", "RedwoodSequence", "is_redwood_folder", "open_rgbd_folder",
+           "read_open3d_intrinsics", "read_redwood_log"]
 
 #: Depth PNG units per metre in Redwood and augmented ICL-NUIM.
 REDWOOD_DEPTH_SCALE = 1000.0
@@ -224,3 +225,66 @@ class RedwoodSequence:
     def __iter__(self) -> Iterator[RGBDFrame]:
         for i in range(len(self)):
             yield self.frame(i)
+
+
+def open_rgbd_folder(folder: str | os.PathLike[str], *,
+                     pinhole: Sequence[float] | None = None, depth_scale: float | None = None,
+                     groundtruth: str | os.PathLike[str] | None = None,
+                     missing: str = "error") -> TumRgbdSequence | RedwoodSequence:
+    """A TUM RGB-D or Redwood / Open3D folder, told apart by its layout.
+
+    Parameters
+    ----------
+    folder : path-like
+    pinhole : (fx, fy, cx, cy), optional
+        Intrinsics for the folder's image size (read from its first colour image), instead of
+        its own ``intrinsics.txt`` or ``camera*.json``.
+    depth_scale : float, optional
+        Depth PNG units per metre; default the reader's (TUM 5000, Redwood 1000).
+    groundtruth : path-like, optional
+        Redwood folders only: a ``.log`` trajectory (a TUM folder's is its ``groundtruth.txt``).
+    missing : str
+        TUM folders: what a listed but absent image does (:class:`~recordings.tum.TumRgbdSequence`).
+
+    Raises
+    ------
+    ValidationError
+        ``pinhole`` is not four numbers, or ``groundtruth`` is given for a TUM folder.
+    RecordingFormatError
+        The folder is not readable as either layout.
+    """
+    redwood = is_redwood_folder(folder)
+    if groundtruth is not None and not redwood:
+        raise ValidationError("groundtruth: only for Redwood folders; a TUM folder's ground "
+                              "truth is its groundtruth.txt")
+    scale = {} if depth_scale is None else {"depth_scale": depth_scale}
+
+    def open_(k: CameraIntrinsics | None) -> TumRgbdSequence | RedwoodSequence:
+        if redwood:
+            return RedwoodSequence(folder, intrinsics=k, groundtruth=groundtruth, **scale)
+        return TumRgbdSequence(folder, intrinsics=k, missing=missing, **scale)
+
+    if pinhole is None:
+        return open_(None)
+    try:
+        fx, fy, cx, cy = (float(v) for v in pinhole)
+    except (TypeError, ValueError):
+        given = ",".join(map(str, pinhole)) if isinstance(pinhole, list | tuple) else pinhole
+        raise ValidationError(f"intrinsics: expected 'fx,fy,cx,cy' (four numbers), got "
+                              f"{given!r}") from None
+    # the image size, from the first colour image (a Redwood folder may lack its json)
+    if redwood:
+        colour = next(Path(folder) / d for d in _COLOUR_DIRS if (Path(folder) / d).is_dir())
+        first = _images(colour)
+        if not first:
+            raise RecordingFormatError(f"{colour}: no colour images")
+        bgr = cv2.imread(str(first[0]), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise RecordingFormatError(f"{first[0]}: not a readable colour image")
+        h, w = bgr.shape[:2]
+    else:
+        probe = TumRgbdSequence(folder, missing=missing, **scale)
+        if len(probe) == 0:
+            raise RecordingFormatError(f"{folder}: no colour/depth pairs associate")
+        h, w = probe.read_rgb(0).shape[:2]
+    return open_(CameraIntrinsics(w, h, fx, fy, cx, cy))

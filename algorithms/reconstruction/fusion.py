@@ -43,6 +43,7 @@ chapter rendered with OpenGL.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 from typing import Any
@@ -455,8 +456,6 @@ class MultiResolutionTsdf:
 
     def __init__(self, params: FusionParams = FusionParams(),
                  multi: MultiResolutionParams = MultiResolutionParams()) -> None:
-        import dataclasses
-
         self.params = params
         self.multi = multi
         self.volumes = [TsdfVolume(dataclasses.replace(

@@ -213,7 +213,7 @@ def reconstruct(seq: RgbdSequence, out_dir: str | Path, config: ReconstructConfi
     timings["odometry_pairs_per_s"] = (n - 1) / timings["odometry_s"]
     write_tum_trajectory(out / "trajectory.txt", trajectory)
     metrics["keyframes"] = len(tracked.keyframes)
-    metrics["loop_closures"] = sum(e.kind == "loop_closure" for e in tracked.edges)
+    metrics["loop_closures"] = tracked.edge_counts()["loop_closure"]
     if seq.groundtruth is not None:
         from scenarios.evaluation.trajectory import trajectory_errors
 
@@ -352,43 +352,19 @@ def reconstruct_folder(folder: str | Path, out_dir: str | Path,
         Drop pairs whose image files are listed but absent (a partial copy of a sequence);
         by default a missing file is an error naming it.
     """
-    from algorithms.types import CameraIntrinsics
     from recordings.errors import RecordingFormatError
     from recordings.image_masks import read_mask_for
-    from recordings.redwood import REDWOOD_DEPTH_SCALE, is_redwood_folder
-    from recordings.tum import DEFAULT_DEPTH_SCALE
+    from recordings.redwood import open_rgbd_folder
 
     config = config or ReconstructConfig()
-    redwood = is_redwood_folder(folder)
-    if groundtruth is not None and not redwood:
-        raise ValidationError("--groundtruth: only for Redwood folders; a TUM folder's ground "
-                              "truth is its groundtruth.txt")
-    scale = ((REDWOOD_DEPTH_SCALE if redwood else DEFAULT_DEPTH_SCALE) if depth_scale is None
-             else depth_scale)
-    k = None
-    missing = "skip" if skip_missing else "error"
-
-    def open_folder(k: CameraIntrinsics | None) -> Any:
-        if redwood:
-            if k is None and intrinsics is not None:  # probing the size only
-                return RedwoodSequence(folder, intrinsics=CameraIntrinsics(1, 1, 1, 1, 0, 0),
-                                       depth_scale=scale)
-            return RedwoodSequence(folder, intrinsics=k, depth_scale=scale,
-                                   groundtruth=groundtruth)
-        return TumRgbdSequence(folder, intrinsics=k, depth_scale=scale, missing=missing)
-
-    if intrinsics is not None:
-        try:
-            fx, fy, cx, cy = (float(v) for v in intrinsics.split(","))
-        except ValueError:
-            raise ValidationError(f"--intrinsics: expected 'fx,fy,cx,cy' (four numbers), got "
-                                  f"{intrinsics!r}") from None
-        probe = open_folder(None)
-        if len(probe) == 0:
-            raise RecordingFormatError(f"{folder}: no colour/depth pairs associate")
-        h, w = probe.read_rgb(0).shape[:2]
-        k = CameraIntrinsics(w, h, fx, fy, cx, cy)
-    seq = open_folder(k)
+    pinhole = None if intrinsics is None else intrinsics.split(",")
+    try:
+        # its argument errors name the option ("intrinsics: ...", "groundtruth: ...")
+        seq = open_rgbd_folder(folder, pinhole=pinhole, depth_scale=depth_scale,
+                               groundtruth=groundtruth,
+                               missing="skip" if skip_missing else "error")
+    except ValidationError as exc:
+        raise ValidationError(f"--{exc}") from None
     source = None
     if masks is not None:
         mask_dir = Path(masks)

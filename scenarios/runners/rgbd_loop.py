@@ -32,13 +32,13 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from algorithms.checks import NON_NEGATIVE, POSITIVE, Interval, coerce_enum, validated
+from algorithms.errors import ValidationError
 from algorithms.reconstruction.odometry import CameraTrackingParams, track_sequence
-from algorithms.trajectory_metrics import trajectory_errors
+from algorithms.trajectory_metrics import end_drift_m, trajectory_errors
 from algorithms.types import CameraIntrinsics, Pose, RGBDFrame, Trajectory
 from recordings.tum import DEFAULT_DEPTH_SCALE, TumRgbdSequence, write_tum_rgbd
 from scenarios.config import ConfigError
@@ -328,16 +328,13 @@ def _track(seq, k: CameraIntrinsics, params: CameraTrackingParams, truth: Trajec
     elapsed = time.perf_counter() - t0
     ctx.timings[f"tracking_{key}_s"] = elapsed
     ctx.timings[f"tracking_{key}_s_per_frame"] = elapsed / max(n, 1)
-    out = {"keyframes": len(res.keyframes),
-           "edges": {k: sum(e.kind == k for e in res.edges)
-                     for k in ("odometry", "loop", "loop_closure")},
+    out = {"keyframes": len(res.keyframes), "edges": res.edge_counts(),
            "failures": len(res.failures), "graph_optimisations": res.optimizations,
            "keyframe_store_mb": res.keyframe_store_bytes / 2 ** 20}
     for name, traj in (("graph", res.trajectory), ("chain", res.odometry_trajectory)):
         e = trajectory_errors(traj, truth)
-        end = truth.interpolate(traj.t_s[-1]).translation
         out[name] = {"ate_rmse_m": e.ate_rmse_m, "ate_max_m": e.ate_max_m,
-                     "end_drift_m": float(np.linalg.norm(traj.positions_m[-1] - end)),
+                     "end_drift_m": end_drift_m(traj, truth),
                      "rpe_trans_rmse_m": e.rpe_trans_rmse_m}
     out["_trajectories"] = (res.trajectory, res.odometry_trajectory)
     return out
@@ -354,7 +351,7 @@ def _path_length_m(traj: Trajectory, t_start: float, t_end: float) -> float:
 def _real(config: RgbdLoopConfig, ctx: RunContext, params: dict[str, CameraTrackingParams]
           ) -> dict:
     """Each real sequence tracked with and without loop closure (skipped when absent)."""
-    from recordings.redwood import RedwoodSequence, is_redwood_folder
+    from recordings.redwood import open_rgbd_folder
 
     out: dict = {}
     for r in config.real:
@@ -362,30 +359,25 @@ def _real(config: RgbdLoopConfig, ctx: RunContext, params: dict[str, CameraTrack
         if not folder.is_dir():
             out[r.name] = {"skipped": f"{folder} not found"}
             continue
-        extra = {} if r.depth_scale is None else {"depth_scale": r.depth_scale}
-        if is_redwood_folder(folder):
-            seq: Any = RedwoodSequence(folder, groundtruth=r.reference, **extra)
-        else:
-            seq = TumRgbdSequence(folder, missing="skip", **extra)
-        k0 = seq.intrinsics if r.intrinsics is None else None
+        try:
+            seq = open_rgbd_folder(folder, pinhole=r.intrinsics, depth_scale=r.depth_scale,
+                                   groundtruth=r.reference, missing="skip")
+        except ValidationError as exc:
+            raise ConfigError(f"real.{r.name}.{exc}") from None
+        k0 = seq.intrinsics
         if k0 is None:
-            if r.intrinsics is None or len(r.intrinsics) != 4:
-                raise ConfigError(f"real.{r.name}.intrinsics: expected [fx, fy, cx, cy]")
-            h, w = seq.read_rgb(0).shape[:2]
-            k0 = CameraIntrinsics(w, h, *map(float, r.intrinsics))
-            if isinstance(seq, TumRgbdSequence):
-                seq = TumRgbdSequence(folder, missing="skip", intrinsics=k0, **extra)
-            else:
-                seq = RedwoodSequence(folder, groundtruth=r.reference, intrinsics=k0, **extra)
+            raise ConfigError(f"real.{r.name}.intrinsics: {folder} holds none; give "
+                              "[fx, fy, cx, cy]")
         if seq.groundtruth is None:
             out[r.name] = {"skipped": "no reference trajectory"}
             continue
         n = len(seq) if r.max_frames == 0 else min(r.max_frames, len(seq))
-        runs = {name: _track(seq, k0, p, seq.groundtruth, ctx, f"{r.name} {name}", n)
+        truth = seq.groundtruth
+        runs = {name: _track(seq, k0, p, truth, ctx, f"{r.name} {name}", n)
                 for name, p in params.items()}
         for v in runs.values():
             v.pop("_trajectories")
-        length = _path_length_m(seq.groundtruth, seq.pairs[0].t_rgb, seq.pairs[n - 1].t_rgb)
+        length = _path_length_m(truth, seq.pairs[0].t_rgb, seq.pairs[n - 1].t_rgb)
         out[r.name] = {"frames": n, "path_length_m": length,
                        "reference": "groundtruth.txt" if isinstance(seq, TumRgbdSequence)
                        else Path(str(r.reference)).name, **runs}

@@ -125,11 +125,6 @@ def _sample(image: NDArray[np.float32], u: NDArray[np.float32],
     return np.ascontiguousarray(out.reshape(rows * _REMAP_COLUMNS, -1)[:m].T)
 
 
-def _keep(k: NDArray, *arrays: NDArray) -> list[NDArray]:
-    """Columns (last axis) ``k`` of each array."""
-    return [np.take(a, k, axis=-1) for a in arrays]
-
-
 def _evaluate(src: _Level, tgt: _Level, g: NDArray, params: DvoParams) -> _Eval:
     """Warp the source points by ``g``, sample the target and form residuals and gradients."""
     names = params.residuals.channels

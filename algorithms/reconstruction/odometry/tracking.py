@@ -307,7 +307,6 @@ class _Keyframe:
 class _StoredKeyframe:
     """What the tracker keeps of every keyframe for loop closure."""
 
-    index: int
     node: int
     frame: Any                     # RGBDFrame (open3d) or CompactDvoFrame (dvo)
     appearance: KeyframeAppearance | None
@@ -420,7 +419,7 @@ class DvoTracker:
             appearance = (None if self.params.keyframes.appearance is None
                           else self._describe(frame))
             kept = compact_frame(frame) if isinstance(frame, DvoFrame) else frame
-            self._store.append(_StoredKeyframe(index, node, kept, appearance))
+            self._store.append(_StoredKeyframe(node, kept, appearance))
         self._kf = kf
         self._last_rel = np.eye(4)
         self._prev = None
@@ -682,6 +681,11 @@ class TrackingResult:
     failures: dict[int, str]
     optimizations: int = 0
     keyframe_store_bytes: int = 0
+
+    def edge_counts(self) -> dict[str, int]:
+        """Edges of the keyframe graph by kind: odometry, loop (window), loop_closure."""
+        return {kind: sum(e.kind == kind for e in self.edges)
+                for kind in ("odometry", "loop", "loop_closure")}
 
 
 def track_sequence(frames: Iterable[RGBDFrame],
