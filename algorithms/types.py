@@ -125,6 +125,21 @@ class Pose:
         return cls(np.eye(3), np.zeros(3))
 
     @classmethod
+    def trusted(cls, rotation: NDArray[np.float64], translation: NDArray[np.float64]) -> Pose:
+        """A pose from arrays already known to be valid, without the checks.
+
+        For producers that guarantee a proper orthonormal (3, 3) float64 rotation and a finite
+        (3,) translation by construction (a physics engine's body frames, the inverse or product
+        of valid poses); the arrays are made read-only, not copied.
+        """
+        obj = object.__new__(cls)
+        rotation.flags.writeable = False
+        translation.flags.writeable = False
+        object.__setattr__(obj, "rotation", rotation)
+        object.__setattr__(obj, "translation", translation)
+        return obj
+
+    @classmethod
     def from_matrix(cls, matrix: ArrayLike) -> Pose:
         """Build from a (4, 4) homogeneous matrix whose last row is ``0 0 0 1``."""
         m = check_array("Pose matrix", matrix, (4, 4))
@@ -153,8 +168,8 @@ class Pose:
 
     def inverse(self) -> Pose:
         """``a_from_b`` for this ``b_from_a``."""
-        rt = self.rotation.T
-        return Pose(rt, -rt @ self.translation)
+        rt = self.rotation.T.copy()
+        return Pose.trusted(rt, -rt @ self.translation)
 
     def compose(self, other: Pose) -> Pose:
         """``c_from_a = self (c_from_b) ∘ other (b_from_a)``."""
@@ -396,6 +411,10 @@ class NavdataSample:
               "vz_mps")
 
     def __post_init__(self) -> None:
+        v = (self.t_s, self.roll_rad, self.pitch_rad, self.yaw_rad, self.altitude_m, self.vx_mps,
+             self.vy_mps, self.vz_mps)
+        if all(type(x) is float for x in v) and math.isfinite(sum(v)):
+            return  # the common case, checked at once (simulators emit 200 samples a second)
         for name in NavdataSample.FIELDS:
             object.__setattr__(self, name, _finite(f"NavdataSample.{name}", getattr(self, name)))
 

@@ -252,6 +252,8 @@ class ArDroneFirmware:
         self._qadr = int(m.jnt_qposadr[jnt])
         self._vadr = int(m.jnt_dofadr[jnt])
         self.command = ArDroneCommand()
+        #: horizontal wind (world x, y, m/s): the drag acts on the velocity relative to the air
+        self.wind_mps: tuple[float, float] = (0.0, 0.0)
         self._gravity = float(-m.opt.gravity[2])
 
     def set_command(self, command: ArDroneCommand) -> None:
@@ -283,11 +285,14 @@ class ArDroneFirmware:
         return (-c.roll * p.euler_angle_max_rad, c.pitch * p.euler_angle_max_rad,
                 c.yaw_rate * p.control_yaw_rad_s, c.vz * p.control_vz_max_mps)
 
-    def apply(self) -> None:
-        """Write actuator controls (thrust, body moments) and aerodynamic drag for this step."""
+    def apply(self, state: FirmwareState | None = None) -> None:
+        """Write actuator controls (thrust, body moments) and aerodynamic drag for this step.
+
+        ``state`` is the vehicle's state now when the caller has just read it (saves a read).
+        """
         p = self.params
         d = self.scene.data  # type: ignore[attr-defined]
-        st = self.state()
+        st = state or self.state()
         roll_ref, pitch_ref, yaw_rate_ref, vz_ref = self.references(st)
         lim = p.max_tilt_rad
         roll_ref, pitch_ref = max(-lim, min(lim, roll_ref)), max(-lim, min(lim, pitch_ref))
@@ -309,7 +314,8 @@ class ArDroneFirmware:
         thrust = self._mass * (self._gravity + (vz_ref - vz) / p.tau_vz_s) / tilt_cos
         d.ctrl[self._act] = [thrust, mx, my, mz]
         if p.effects.drag:
-            vx, vy = st.velocity_world_mps[0], st.velocity_world_mps[1]
+            vx = st.velocity_world_mps[0] - self.wind_mps[0]
+            vy = st.velocity_world_mps[1] - self.wind_mps[1]
             d.xfrc_applied[self.body_id, :3] = [-self._mass * p.drag_per_s * vx,
                                                 -self._mass * p.drag_per_s * vy, 0.0]
         else:

@@ -2,16 +2,28 @@
 
 A thin adapter over :class:`sim.pursuit_world.PursuitWorld`: one environment step is one camera
 frame (the firmware runs at 200 Hz in between, holding the action). Observation: the front
-camera image and the latest navdata sample; action: the AR.Drone's four normalised commands
-(roll left +, pitch forward +, yaw rate left +, vertical speed up +). The reward keeps the target
-centred in the image at a chosen distance and charges control effort; each term is in ``info``
-(``reward_centering + reward_distance + reward_control == reward``), beside the ground truth.
+camera image (``observation="image"``) or the box sensor's detection (``observation="box"``:
+no rendering at all, the dissertation's own simulation, 3.3) and the latest navdata sample;
+action: the AR.Drone's four normalised commands (roll left +, pitch forward +, yaw rate left +,
+vertical speed up +). The reward keeps the target centred in the image at a chosen distance and
+charges control effort; each term is in ``info`` (``reward_centering + reward_distance +
+reward_control == reward``), beside the ground truth.
+
+Speed: only what the observation and the reward need is rendered. With image observations the
+truth box comes from geometry (the projected bounding cylinder and ray-cast occlusion) unless
+``truth="labels"`` asks for the exact second render pass; the box mode renders nothing.
+:class:`Randomization` draws lighting, exposure, clothing, wind and navdata noise at each reset.
+The environment is spawn-safe, so ``gymnasium.make_vec("testbed/Pursuit-v0", n,
+vectorization_mode="async", vector_kwargs={"context": "spawn"})`` runs it in worker processes;
+``python benchmarks/bench_env.py`` measures each mode.
 """
 
 from __future__ import annotations
 
+import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import gymnasium as gym
@@ -20,11 +32,139 @@ from gymnasium import spaces
 
 from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE, POSITIVE, check_number
 from algorithms.errors import TestbedError, ValidationError
-from sim.ardrone import ArDroneCommand
-from sim.pursuit_world import PathParams, PursuitWorld, PursuitWorldParams, build_pursuit_world
+from sim.ardrone import ArDroneCommand, ArDroneParams
+from sim.pursuit_world import (
+    PathParams,
+    PursuitWorld,
+    PursuitWorldParams,
+    TruthSource,
+    WindParams,
+    build_pursuit_world,
+)
 from sim.sensors import SIM_CAMERA
 
-__all__ = ["PursuitEnv", "ResetNeeded", "UnsupportedRenderMode"]
+__all__ = ["ObservationMode", "PursuitEnv", "Randomization", "ResetNeeded",
+           "UnsupportedRenderMode", "box_observation"]
+
+
+class ObservationMode(enum.StrEnum):
+    """What the agent observes besides navdata."""
+
+    IMAGE = "image"  # the rendered front camera
+    BOX = "box"      # the box sensor's detection (3.3), no rendering
+
+
+Range = tuple[float, float] | None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Randomization:
+    """Domain randomisation, drawn from the environment's generator at each reset.
+
+    Each range is ``(low, high)`` of a uniform draw, or None to keep the world's value.
+
+    Attributes
+    ----------
+    light_scale : (float, float) or None
+        Multiplies every light and the headlight.
+    camera_gain : (float, float) or None
+        Exposure gain of the rendered image.
+    clothing : bool
+        Random shirt and trousers colours for the target (grey, dark and bright alike).
+    navdata_noise_level : (float, float) or None
+        ``odometry_noise_level`` of the navdata (Experiment I's sigma per |v|).
+    wind_mean_mps : (float, float) or None
+        Magnitude of a steady wind from a random direction.
+    wind_gust_sigma_mps : (float, float) or None
+        Gust strength (Gauss-Markov, :class:`sim.pursuit_world.WindParams`).
+    target_speed_mps : (float, float) or None
+        The person's walking speed.
+
+    The scene's textures (grass, planks, tiles, furniture colours) are drawn from the scene
+    seed at every reset already.
+    """
+
+    light_scale: Range = (0.6, 1.4)
+    camera_gain: Range = (0.7, 1.3)
+    clothing: bool = True
+    navdata_noise_level: Range = (0.0, 0.2)
+    wind_mean_mps: Range = (0.0, 1.0)
+    wind_gust_sigma_mps: Range = (0.0, 0.6)
+    target_speed_mps: Range = (0.8, 1.6)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "clothing":
+                if not isinstance(v, bool):
+                    raise ValidationError(f"Randomization.clothing: expected true or false, "
+                                          f"got {v!r}")
+                continue
+            if v is None:
+                continue
+            if isinstance(v, str) or not isinstance(v, Sequence) or len(v) != 2 or not all(
+                    isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in v) \
+                    or v[0] > v[1]:
+                raise ValidationError(f"Randomization.{f.name}: expected (low, high) with "
+                                      f"0 <= low <= high, or null; got {v!r}")
+            object.__setattr__(self, f.name, (float(v[0]), float(v[1])))
+
+    @classmethod
+    def coerce(cls, value: object) -> Randomization | None:
+        """None/False (off), True (the defaults), a mapping of fields, or an instance."""
+        if value is None or value is False:
+            return None
+        if value is True:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if isinstance(value, Mapping):
+            known = {f.name for f in fields(cls)}
+            bad = sorted(set(value) - known)
+            if bad:
+                raise ValidationError(f"randomize: unknown field(s) {bad}; expected some of "
+                                      f"{sorted(known)}")
+            return cls(**value)  # type: ignore[arg-type]
+        raise ValidationError(f"randomize: expected None, a bool, a mapping or a Randomization, "
+                              f"got {value!r}")
+
+    def apply(self, params: PursuitWorldParams, rng: np.random.Generator) -> PursuitWorldParams:
+        """``params`` with this episode's draws."""
+        def draw(r: Range, keep: float) -> float:
+            return keep if r is None else float(rng.uniform(r[0], r[1]))
+
+        out = replace(params, light_scale=draw(self.light_scale, params.light_scale),
+                      camera_gain=max(1e-3, draw(self.camera_gain, params.camera_gain)))
+        if self.clothing:
+            grey = float(rng.uniform(0.1, 0.8))
+            shirt = tuple(float(c) for c in (rng.uniform(0.05, 0.95, 3) if rng.uniform() < 0.6
+                                             else np.full(3, grey) + rng.uniform(-0.04, 0.04, 3)))
+            trousers = tuple(float(c) for c in rng.uniform(0.05, 0.6, 3))
+            out = replace(out, person=replace(out.person, clothing=replace(
+                out.person.clothing, shirt=shirt, trousers=trousers)))
+        nav = replace(out.navdata, odometry_noise_level=draw(self.navdata_noise_level,
+                                                             out.navdata.odometry_noise_level))
+        mean = draw(self.wind_mean_mps, math.hypot(*out.wind.mean_mps))
+        direction = float(rng.uniform(-math.pi, math.pi))
+        wind = WindParams(mean_mps=(mean * math.cos(direction), mean * math.sin(direction)),
+                          gust_sigma_mps=draw(self.wind_gust_sigma_mps, out.wind.gust_sigma_mps),
+                          gust_tau_s=out.wind.gust_tau_s)
+        path = replace(out.path, speed_mps=max(0.1, draw(self.target_speed_mps,
+                                                         out.path.speed_mps)))
+        return replace(out, navdata=nav, wind=wind, path=path)
+
+
+def box_observation(box: Any, width: int, height: int) -> np.ndarray:
+    """The box-mode observation ``(detected, u, v, w, h)``.
+
+    Centre relative to the image centre, and size, each divided by the image side; zeros when
+    nothing is detected.
+    """
+    if box is None:
+        return np.zeros(5, np.float32)
+    cu, cv = box.center
+    return np.array([1.0, cu / width - 0.5, cv / height - 0.5, box.w / width, box.h / height],
+                    np.float32)
 
 
 class UnsupportedRenderMode(gym.error.UnsupportedMode, ValidationError):
@@ -57,6 +197,16 @@ class PursuitEnv(gym.Env):
     image_size : (int, int)
         Observation image ``(width, height)``; the optics are the dissertation's simulation
         camera (f = 550 px at 640x480) scaled to it.
+    observation : {"image", "box"}
+        The rendered camera, or the box sensor's detection without rendering.
+    truth : {"geometry", "labels"}
+        How the reward's truth box is found in image mode: geometry (one render pass) or the
+        exact label pass (two). The box mode always uses geometry.
+    randomize : Randomization, mapping, bool or None
+        Domain randomisation drawn at each reset (True: the defaults of
+        :class:`Randomization`).
+    drone : {"indoor", "outdoor"}
+        The SDK's command limits.
     desired_distance_m : float
         Distance the reward asks for.
     max_duration_s : float
@@ -69,6 +219,8 @@ class PursuitEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, *, scene: str = "park",
                  path_kind: str = "straight", image_size: tuple[int, int] = (320, 240),
+                 observation: str = "image", truth: str = "geometry",
+                 randomize: object = None, drone: str = "indoor",
                  desired_distance_m: float = 4.0, max_duration_s: float = 30.0,
                  centering_weight: float = 1.0, distance_weight: float = 0.5,
                  control_weight: float = 0.05, lost_penalty: float = 1.0) -> None:
@@ -89,18 +241,37 @@ class PursuitEnv(gym.Env):
                 ("control_weight", control_weight, NON_NEGATIVE),
                 ("lost_penalty", lost_penalty, NON_NEGATIVE)):
             check_number(name, value, interval)
+        try:
+            self.observation_mode = ObservationMode(observation)
+            truth_source = TruthSource(truth)
+        except ValueError:
+            raise ValidationError(
+                f"observation: expected one of {[m.value for m in ObservationMode]}; truth: one "
+                f"of {[m.value for m in TruthSource]}; got {observation!r}, {truth!r}") from None
+        presets = ArDroneParams.presets()
+        if drone not in presets:
+            raise ValidationError(f"drone: expected one of {sorted(presets)}, got {drone!r}")
+        self.randomization = Randomization.coerce(randomize)
         w, h = int(image_size[0]), int(image_size[1])
         self.camera = SIM_CAMERA.scaled(w, h)
         self.world_params = PursuitWorldParams(scene=scene,  # type: ignore[arg-type]
                                                path=PathParams(kind=path_kind),  # type: ignore
-                                               camera=self.camera)
+                                               camera=self.camera, truth_source=truth_source,
+                                               drone=presets[drone])
+        self.episode_params = self.world_params
         self.desired_distance_m = float(desired_distance_m)
         self.max_duration_s = float(max_duration_s)
         self.weights = (float(centering_weight), float(distance_weight), float(control_weight))
         self.lost_penalty = float(lost_penalty)
         self.metadata = {**self.metadata, "render_fps": self.camera.fps}
+        if self.observation_mode is ObservationMode.IMAGE:
+            first: dict[str, spaces.Space] = {"image": spaces.Box(0, 255, (h, w, 3),
+                                                                  dtype=np.uint8)}
+        else:  # detected flag, centre offset and size as fractions of the image side
+            first = {"box": spaces.Box(np.array([0, -1, -1, 0, 0], np.float32),
+                                       np.array([1, 1, 1, 2, 2], np.float32), dtype=np.float32)}
         self.observation_space = spaces.Dict({
-            "image": spaces.Box(0, 255, (h, w, 3), dtype=np.uint8),
+            **first,
             # roll, pitch, yaw [rad]; altitude [m]; vx, vy, vz [m/s] (heading frame)
             "navdata": spaces.Box(np.array([-math.pi] * 3 + [0.0] + [-20.0] * 3, np.float32),
                                   np.array([math.pi] * 3 + [100.0] + [20.0] * 3, np.float32),
@@ -119,8 +290,12 @@ class PursuitEnv(gym.Env):
         if self._world is not None:
             self._world.close()
         world_seed = int(self.np_random.integers(2**63 - 1))
-        self._world = build_pursuit_world(self.world_params, np.random.SeedSequence(world_seed),
-                                          render=True)
+        params = self.world_params
+        if self.randomization is not None:
+            params = self.randomization.apply(params, self.np_random)
+        self.episode_params = params
+        self._world = build_pursuit_world(params, np.random.SeedSequence(world_seed),
+                                          render=self.observation_mode is ObservationMode.IMAGE)
         self._nav = np.zeros(7, np.float32)
         obs, info = self._advance(ArDroneCommand())
         return obs, info
@@ -189,5 +364,10 @@ class PursuitEnv(gym.Env):
             "box": None if t.box is None else np.array(t.box.xyxy),
             "visible_fraction": t.visible_fraction, "in_view": t.in_view,
         }
+        if self.observation_mode is ObservationMode.BOX:
+            info["sensor_box"] = None if fr.sensor_box is None else np.array(fr.sensor_box.xyxy)
+            k = self.camera
+            return {"box": box_observation(fr.sensor_box, k.width, k.height),
+                    "navdata": self._nav.copy()}, info
         assert fr.rgb is not None
         return {"image": fr.rgb, "navdata": self._nav.copy()}, info

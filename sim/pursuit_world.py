@@ -25,7 +25,13 @@ from numpy.typing import NDArray
 from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, validated
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
 from sim import textures
-from sim.ardrone import ArDroneCommand, ArDroneFirmware, ArDroneParams, add_ardrone
+from sim.ardrone import (
+    ArDroneCommand,
+    ArDroneFirmware,
+    ArDroneParams,
+    FirmwareState,
+    add_ardrone,
+)
 from sim.human import (
     Clothing,
     PathKind,
@@ -49,7 +55,7 @@ from sim.sensors import (
 )
 
 __all__ = ["FrameTruth", "PathParams", "PursuitFrame", "PursuitWorld", "PursuitWorldParams",
-           "SceneKind", "build_pursuit_world"]
+           "SceneKind", "TruthSource", "WindParams", "build_pursuit_world"]
 
 
 class SceneKind(enum.StrEnum):
@@ -59,6 +65,22 @@ class SceneKind(enum.StrEnum):
     ROOM = "room"
     CORRIDOR = "corridor"
 
+
+class TruthSource(enum.StrEnum):
+    """Where a rendered frame's truth box and visible fraction come from."""
+
+    LABELS = "labels"      # a second render pass of the target alone: exact visible pixels
+    GEOMETRY = "geometry"  # the projected bounding cylinder and 12 occlusion rays: no 2nd pass
+
+
+#: Visibility rays: (across, across, height) fractions of the target's width and height.
+_RAY_OFFSETS = np.array([(ds, ds, dz) for dz in (-0.35, -0.1, 0.15, 0.4)
+                         for ds in (-0.25, 0.0, 0.25)])
+#: Geom groups the visibility rays can hit: everything but the target (group 2).
+_RAY_GROUPS = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)
+
+#: Cameras no larger than this (pixels, longer side) get coarser tessellation.
+SMALL_IMAGE_SIDE = 160
 
 LABELS = ("ground", "wall", "vegetation", "furniture", "occluder", "drone", "target", "bystander")
 TARGET_GROUP = 2
@@ -82,10 +104,35 @@ class PathParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(gust_sigma_mps=NON_NEGATIVE, gust_tau_s=POSITIVE)
+class WindParams:
+    """Horizontal wind acting through the drone's drag: a mean and Gauss-Markov gusts.
+
+    Attributes
+    ----------
+    mean_mps : (float, float)
+        Mean wind velocity in the world frame (x, y).
+    gust_sigma_mps : float
+        Standard deviation of each gust component (0: steady wind).
+    gust_tau_s : float
+        Correlation time of the gusts.
+    """
+
+    mean_mps: tuple[float, float] = (0.0, 0.0)
+    gust_sigma_mps: float = 0.0
+    gust_tau_s: float = 2.0
+
+    @property
+    def calm(self) -> bool:
+        """No wind at all."""
+        return self.gust_sigma_mps == 0 and self.mean_mps[0] == 0 and self.mean_mps[1] == 0
+
+
+@dataclass(frozen=True, kw_only=True)
 @validated(start_distance_m=POSITIVE, start_altitude_m=POSITIVE,
            occluders=NON_NEGATIVE_INT, occluder_spacing_m=POSITIVE,
            bystanders=NON_NEGATIVE_INT, camera_blur_sigma_px=NON_NEGATIVE,
-           camera_noise_sigma=NON_NEGATIVE)
+           camera_noise_sigma=NON_NEGATIVE, light_scale=NON_NEGATIVE, camera_gain=POSITIVE)
 class PursuitWorldParams:
     """Everything that defines one pursuit world.
 
@@ -116,6 +163,14 @@ class PursuitWorldParams:
         Optical blur of the front camera (renders are not anti-aliased).
     camera_noise_sigma : float
         Sensor noise, 8-bit grey levels (a bank of 8 seeded noise frames is cycled).
+    truth_source : TruthSource
+        ``labels`` (a second render pass: exact visible pixels) or ``geometry`` (projected
+        bounding cylinder, ray-cast visibility: one pass, what fast environments use).
+    wind : WindParams
+    light_scale : float
+        Multiplies every light's diffuse colour and the headlight (domain randomisation).
+    camera_gain : float
+        Exposure gain applied to the rendered image before blur and noise (1: none).
     """
 
     scene: SceneKind = SceneKind.PARK
@@ -135,6 +190,10 @@ class PursuitWorldParams:
     shadows: bool = False
     camera_blur_sigma_px: float = 0.7
     camera_noise_sigma: float = 2.0
+    truth_source: TruthSource = TruthSource.LABELS
+    wind: WindParams = field(default_factory=WindParams)
+    light_scale: float = 1.0
+    camera_gain: float = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -257,7 +316,7 @@ def _bench(b: SceneBuilder, k: int, x: float, y: float, yaw: float) -> None:
     _blob_shadow(b, f"bench{k}_shadow", x + 0.3, y - 0.3, 0.9, 0.35)
 
 
-def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
+def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath, clear: NDArray) -> None:
     b.add_image_material("grass", textures.grass(rng), repeat=(60, 60))
     b.add_geom(b.world, name="ground", label="ground", type=mujoco.mjtGeom.mjGEOM_PLANE,
                size=[80, 80, 0.1], material="grass")
@@ -281,7 +340,7 @@ def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
         if k >= 28:
             break
         x, y = rng.uniform(lo, hi)
-        seg_d = _distance_to_path(np.array([x, y]), w)
+        seg_d = _distance_to_path(np.array([x, y]), clear)
         if seg_d < 4.0:
             continue
         _tree(b, k, float(x), float(y), rng)
@@ -330,10 +389,9 @@ def _indoor_common(b: SceneBuilder, rng: np.random.Generator, floor: str) -> Non
                size=[60, 60, 0.1], material="floor")
 
 
-def _room(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
+def _room(b: SceneBuilder, rng: np.random.Generator, path: WalkPath, clear: NDArray) -> None:
     _indoor_common(b, rng, "planks")
-    w = path.waypoints_m
-    lo, hi = w.min(0), w.max(0)
+    lo, hi = clear.min(0), clear.max(0)  # the walls enclose the drone's start too
     centre = (lo + hi) / 2
     half = np.maximum((hi - lo) / 2 + [6.0, 4.0], [8.0, 6.0])
     _walls(b, float(centre[0]), float(centre[1]), float(half[0]), float(half[1]), 3.2, "plaster")
@@ -347,7 +405,7 @@ def _room(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
             break
         x = float(rng.uniform(centre[0] - half[0] + 1, centre[0] + half[0] - 1))
         y = float(rng.uniform(centre[1] - half[1] + 1, centre[1] + half[1] - 1))
-        if _distance_to_path(np.array([x, y]), w) < 2.5:
+        if _distance_to_path(np.array([x, y]), clear) < 2.5:
             continue
         colour = [*rng.uniform(0.2, 0.8, 3), 1]
         if k % 3 == 0:  # table
@@ -364,10 +422,10 @@ def _room(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
         k += 1
 
 
-def _corridor(b: SceneBuilder, rng: np.random.Generator, path: WalkPath) -> None:
+def _corridor(b: SceneBuilder, rng: np.random.Generator, path: WalkPath,
+              clear: NDArray) -> None:
     _indoor_common(b, rng, "tiles")
-    w = path.waypoints_m
-    lo, hi = w.min(0), w.max(0)
+    lo, hi = clear.min(0), clear.max(0)  # the walls enclose the drone's start too
     centre = (lo + hi) / 2
     half = np.array([(hi[0] - lo[0]) / 2 + 8.0, max(1.4, (hi[1] - lo[1]) / 2 + 1.2)])
     _walls(b, float(centre[0]), float(centre[1]), float(half[0]), float(half[1]), 2.8, "plaster")
@@ -443,15 +501,22 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
     b.spec.visual.map.zfar = 400.0
     q = b.spec.visual.quality
     q.shadowsize, q.numslices, q.numstacks, q.numquads = 2048, 16, 10, 1  # measured: 2x faster
-    {"park": _park, "room": _room, "corridor": _corridor}[params.scene](b, scene_rng, path)
+    if max(params.camera.width, params.camera.height) <= SMALL_IMAGE_SIDE:
+        # level of detail: at 64x48 a crown spans a few pixels; coarser spheres and cylinders
+        # render the park 1.6x faster (benchmarks/bench_env.py)
+        q.numslices, q.numstacks = 8, 6
+    d0 = path.waypoints_m[1] - path.waypoints_m[0]
+    heading = math.atan2(d0[1], d0[0])
+    start = path.waypoints_m[0] - params.start_distance_m * d0 / np.linalg.norm(d0)
+    # trees and furniture keep clear of the walk and of the drone's start behind it
+    clear = np.vstack([start, path.waypoints_m])
+    {"park": _park, "room": _room, "corridor": _corridor}[params.scene](b, scene_rng, path,
+                                                                        clear)
     if params.scene == "park":
         b.world.add_light(name="sun", pos=[0, 0, 30], dir=[-0.35, 0.3, -1.0],
                           type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                           diffuse=[0.75, 0.72, 0.65], castshadow=params.shadows)
     _occluders(b, params, path, scene_rng)
-    d0 = path.waypoints_m[1] - path.waypoints_m[0]
-    heading = math.atan2(d0[1], d0[0])
-    start = path.waypoints_m[0] - params.start_distance_m * d0 / np.linalg.norm(d0)
     add_ardrone(b, params.drone, pos=[float(start[0]), float(start[1]),
                                       params.start_altitude_m], yaw_rad=heading)
     add_person(b, params.person, name="target", label="target", group=TARGET_GROUP,
@@ -476,11 +541,17 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
     chase = b.add_body(b.world, name="chase_rig", mocap=True, pos=[0, 0, 3])
     chase.add_camera(name="chase", fovy=55.0)
     scene = b.compile()
+    if params.light_scale != 1.0:
+        scene.model.light_diffuse[:] *= params.light_scale
+        scene.model.vis.headlight.ambient[:] *= params.light_scale
+        scene.model.vis.headlight.diffuse[:] *= params.light_scale
+    wind_ss = cam_ss.spawn(1)[0]
     return PursuitWorld(scene, params, path, walkers_spec, warp,
                         NavdataSensor(params.navdata, params.drone.control_hz,
                                       np.random.default_rng(nav_ss)),
                         BoxSensor(params.box, np.random.default_rng(box_ss)),
-                        np.random.default_rng(cam_ss), render=render)
+                        np.random.default_rng(cam_ss), render=render,
+                        wind_rng=np.random.default_rng(wind_ss))
 
 
 # --------------------------------------------------------------------------------------------
@@ -494,7 +565,7 @@ class PursuitWorld:
     def __init__(self, scene: Scene, params: PursuitWorldParams, path: WalkPath,
                  bystanders: list[tuple[str, WalkPath, PersonParams]], warp: DistortionWarp,
                  navdata: NavdataSensor, box_sensor: BoxSensor, camera_rng: np.random.Generator,
-                 *, render: bool) -> None:
+                 *, render: bool, wind_rng: np.random.Generator | None = None) -> None:
         self.scene, self.params, self.path = scene, params, path
         self.firmware = ArDroneFirmware(scene, params.drone)
         self.target = Walker(scene, "target", path, params.person)
@@ -527,9 +598,13 @@ class PursuitWorld:
         if render:
             self._renderer = Renderer(scene, warp.source_width, warp.source_height,
                                       RenderOptions(shadows=params.shadows))
+        self._wind_rng = wind_rng or np.random.default_rng(0)
+        self._gust = [0.0, 0.0]
+        self._set_wind()
         self._update_people()
         scene.forward()
         self.last_state = self.firmware.state()
+        self._apply_state: FirmwareState | None = None
 
     # -- time ---------------------------------------------------------------------------------
     @property
@@ -543,6 +618,22 @@ class PursuitWorld:
         for w in self.bystanders:
             w.update(t)
 
+    def _set_wind(self) -> None:
+        wp = self.params.wind
+        if wp.calm:
+            return
+        if wp.gust_sigma_mps > 0:  # Gauss-Markov gusts at the firmware rate
+            a = math.exp(-self.control_dt / wp.gust_tau_s)
+            b = wp.gust_sigma_mps * math.sqrt(1 - a * a)
+            z = self._wind_rng.standard_normal(2)
+            self._gust = [a * self._gust[0] + b * float(z[0]), a * self._gust[1] + b * float(z[1])]
+        self.firmware.wind_mps = (wp.mean_mps[0] + self._gust[0], wp.mean_mps[1] + self._gust[1])
+
+    @property
+    def wind_mps(self) -> tuple[float, float]:
+        """The horizontal wind acting on the drone now (world frame)."""
+        return self.firmware.wind_mps
+
     def step(self, command: ArDroneCommand) -> tuple[NavdataSample | None, bool]:
         """Advance one firmware step (1 / control_hz) under ``command``.
 
@@ -554,13 +645,15 @@ class PursuitWorld:
             Whether a camera frame is due now (call :meth:`frame`).
         """
         self.firmware.set_command(command)
+        self._set_wind()
         n = self.params.drone.steps_per_control
-        for _ in range(n):
-            self.firmware.apply()
+        for i in range(n):
+            # the state read after the previous step, unless kinematics ran since (a frame)
+            self.firmware.apply(self._apply_state if i == 0 else None)
             mujoco.mj_step(self.scene.model, self.scene.data)
         self._check_crash()
         self._step += 1
-        st = self.last_state = self.firmware.state()
+        st = self.last_state = self._apply_state = self.firmware.state()
         body_z = float(self.scene.data.xpos[self.firmware.body_id][2])
         sample = self.navdata.observe(self.time_s, st.roll_rad, st.pitch_rad, st.yaw_rad,
                                       body_z, st.velocity_world_mps)
@@ -569,6 +662,7 @@ class PursuitWorld:
             # people have no contacts: they are posed only when someone looks at them
             self._update_people()
             mujoco.mj_kinematics(self.scene.model, self.scene.data)
+            self._apply_state = None
         return sample, due
 
     def _check_crash(self) -> None:
@@ -606,7 +700,8 @@ class PursuitWorld:
         pos, vel = self.target_state_fast()
         return np.array(pos), np.array(vel)
 
-    def projected_box(self) -> tuple[BoundingBox | None, bool, NDArray[np.float64]]:
+    def projected_box(self, world_from_camera: Pose | None = None
+                      ) -> tuple[BoundingBox | None, bool, NDArray[np.float64]]:
         """The target's bounding cylinder projected by Eq. 3.13.
 
         Returns the box clipped to the image (or None), whether the centre is in view, and the
@@ -614,7 +709,8 @@ class PursuitWorld:
         """
         k = self.camera.intrinsics
         c_world, _ = self.target_state()
-        c_cam = self.camera_pose().inverse().apply(c_world)
+        wc = world_from_camera or self.camera_pose()
+        c_cam = wc.rotation.T @ (c_world - wc.translation)
         if c_cam[2] <= 0.1:
             return None, False, c_cam
         u, v = k.project(c_cam[None, :])[0]
@@ -624,27 +720,28 @@ class PursuitWorld:
         box = BoundingBox(u - w / 2, v - h / 2, w, h).clip(k.width, k.height)
         return (box if box.area > 0 else None), bool(in_view), c_cam
 
-    def _ray_visibility(self) -> float:
+    def _ray_visibility(self, world_from_camera: Pose | None = None) -> float:
         """Fraction of rays from the camera to points on the target that reach it."""
         m, d = self.scene.model, self.scene.data
-        cam = self.camera_pose().translation
+        cam = (world_from_camera or self.camera_pose()).translation
         c_world, _ = self.target_state()
         h, w = self.params.person.height_m, self.params.person.width_m
         fwd = c_world[:2] - cam[:2]
         n = np.linalg.norm(fwd)
         side = np.array([-fwd[1], fwd[0]]) / n if n > 1e-9 else np.array([0.0, 1.0])
-        groups = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)  # everything but the target (2)
-        geomid = np.zeros(1, dtype=np.int32)
-        hits = 0
-        points = [(dz, ds) for dz in (-0.35, -0.1, 0.15, 0.4) for ds in (-0.25, 0.0, 0.25)]
-        for dz, ds in points:
-            p = c_world + np.array([side[0] * ds * w, side[1] * ds * w, dz * h])
-            vec = p - cam
-            dist = float(np.linalg.norm(vec))
-            r = mujoco.mj_ray(m, d, cam, vec / dist, groups, 1, self.firmware.body_id, geomid)
-            if r < 0 or r >= dist - 0.05:
-                hits += 1
-        return hits / len(points)
+        # 12 points on the target (4 heights x 3 across), all rays in one mj_multiRay call
+        offsets = _RAY_OFFSETS * np.array([w, w, h])
+        points = c_world + offsets * np.array([side[0], side[1], 1.0])
+        vec = points - cam
+        dist = np.linalg.norm(vec, axis=1)
+        unit = np.ascontiguousarray((vec / dist[:, None]).ravel())
+        n_rays = len(points)
+        geomid = np.zeros(n_rays, dtype=np.int32)
+        hit = np.zeros(n_rays, dtype=np.float64)
+        mujoco.mj_multiRay(m, d, cam.astype(np.float64), unit, _RAY_GROUPS, 1,
+                           self.firmware.body_id, geomid, hit, None, n_rays, mujoco.mjMAXVAL)
+        reach = (hit < 0) | (hit >= dist - 0.05)
+        return float(np.count_nonzero(reach)) / n_rays
 
     def truth(self, labels: NDArray[np.int32] | None = None,
               full_labels: NDArray[np.int32] | None = None) -> FrameTruth:
@@ -652,7 +749,8 @@ class PursuitWorld:
         world_from_drone = self.drone_pose()
         drone_from_world = world_from_drone.inverse()
         c_world, v_world = self.target_state()
-        box_proj, in_view, _ = self.projected_box()
+        world_from_camera = self.camera_pose()
+        box_proj, in_view, _ = self.projected_box(world_from_camera)
         if labels is not None:
             box = _mask_box(labels == self._target_label)
             full = _mask_box(full_labels == self._target_label) if full_labels is not None \
@@ -662,10 +760,11 @@ class PursuitWorld:
                 else vis_px
             visible = vis_px / full_px if full_px else 0.0
         else:
-            visible = self._ray_visibility() if (in_view and box_proj is not None) else 0.0
+            visible = self._ray_visibility(world_from_camera) \
+                if (in_view and box_proj is not None) else 0.0
             box = box_proj if visible > 0 else None
             full = box_proj
-        return FrameTruth(self.time_s, world_from_drone, self.camera_pose(), c_world, v_world,
+        return FrameTruth(self.time_s, world_from_drone, world_from_camera, c_world, v_world,
                           drone_from_world.apply(c_world), world_from_drone.rotation.T @ v_world,
                           box, full, float(visible), in_view, self.crashed)
 
@@ -680,6 +779,9 @@ class PursuitWorld:
             sensed = self.box_sensor.measure(tr.box, tr.visible_fraction, k.width, k.height)
             return PursuitFrame(idx, self.time_s, None, sensed, tr)
         assert self._renderer is not None
+        if self.params.truth_source == TruthSource.GEOMETRY and not with_labels:
+            rgb = self._camera_effects(self.warp.rgb(self._renderer.render_rgb("ardrone_front")))
+            return PursuitFrame(idx, self.time_s, rgb, None, self.truth())
         # one normal pass (colour + scene depth) and one pass of the target alone: the target's
         # visible pixels are those where the scene's depth is the target's own
         rgb_src, depth_src = self._renderer.render_rgb_depth("ardrone_front")
@@ -698,6 +800,9 @@ class PursuitWorld:
         return PursuitFrame(idx, self.time_s, rgb, None, tr, labels)
 
     def _camera_effects(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        g = self.params.camera_gain
+        if g != 1.0:
+            rgb = cv2.convertScaleAbs(rgb, alpha=g)
         s = self.params.camera_blur_sigma_px
         if s > 0:
             rgb = cv2.GaussianBlur(rgb, (0, 0), s)

@@ -225,13 +225,14 @@ class Scene:
     def body_pose(self, name: str) -> Pose:
         """``world_from_body`` of a named body."""
         i = self.body_id(name)
-        return Pose(self.data.xmat[i].reshape(3, 3).copy(), self.data.xpos[i].copy())
+        # MuJoCo keeps body frames orthonormal: no need to check them at 200 Hz
+        return Pose.trusted(self.data.xmat[i].reshape(3, 3).copy(), self.data.xpos[i].copy())
 
     def camera_pose(self, name: str) -> Pose:
         """``world_from_camera`` of a named camera, camera frame in OpenCV's convention."""
         i = self.camera_id(name)
         world_from_mjcam = self.data.cam_xmat[i].reshape(3, 3)
-        return Pose(world_from_mjcam @ CV_FROM_MJCAM, self.data.cam_xpos[i].copy())
+        return Pose.trusted(world_from_mjcam @ CV_FROM_MJCAM, self.data.cam_xpos[i].copy())
 
     def set_mocap_pose(self, body: str, world_from_body: Pose) -> None:
         """Place a mocap body (call :meth:`forward` before reading or rendering)."""

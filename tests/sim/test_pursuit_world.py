@@ -81,3 +81,56 @@ def test_box_mode_is_fast_path_and_seeded():
     c, _ = run(6)
     assert a == b and [s.as_array().tolist() for s in na] == [s.as_array().tolist() for s in nb]
     assert a != c and len(a) == 60 and len(na) == 600
+
+
+@pytest.mark.parametrize("scene", ["park", "room", "corridor"])
+@pytest.mark.parametrize("kind", ["straight", "zigzag", "random", "stop_and_go", "loop"])
+def test_the_drone_starts_clear_of_furniture_and_walls(scene, kind):
+    # regression: a pillar was placed on the start of a zigzag walk in the room, and the
+    # corridor's walls did not enclose a start behind a diagonal first leg
+    for seed in (1, 4):
+        w = build_pursuit_world(PursuitWorldParams(scene=scene, path=PathParams(kind=kind)),
+                                np.random.SeedSequence(seed), render=False)
+        for _ in range(40):
+            w.step(ArDroneCommand())
+        assert not w.crashed, (scene, kind, seed)
+
+
+def test_wind_pushes_a_hovering_drone_downwind():
+    from sim.pursuit_world import WindParams
+
+    def drift(wind):
+        w = build_pursuit_world(PursuitWorldParams(wind=wind), np.random.SeedSequence(2),
+                                render=False)
+        x0 = np.array(w.drone_position())
+        for _ in range(600):  # 3 s of the firmware's hover (velocity hold)
+            w.step(ArDroneCommand(0.0, 0.0, 0.0, 1e-6))  # no hold: the drag alone acts
+        return np.array(w.drone_position()) - x0
+
+    calm, windy = drift(WindParams()), drift(WindParams(mean_mps=(0.0, 2.0)))
+    assert abs(calm[1]) < 0.05 and windy[1] > 0.5
+    gusty = build_pursuit_world(PursuitWorldParams(wind=WindParams(gust_sigma_mps=1.0)),
+                                np.random.SeedSequence(2), render=False)
+    gusts = []
+    for _ in range(200):
+        gusty.step(ArDroneCommand())
+        gusts.append(gusty.wind_mps)
+    assert np.std(np.array(gusts), axis=0).min() > 0.05
+
+
+def test_light_scale_and_camera_gain_change_the_image():
+    small = SIM_CAMERA.scaled(64, 48)
+
+    def mean_level(**kw):
+        w = build_pursuit_world(PursuitWorldParams(camera=small, camera_noise_sigma=0.0, **kw),
+                                np.random.SeedSequence(3))
+        try:
+            while not w.step(ArDroneCommand())[1]:
+                pass
+            return float(w.frame().rgb.mean())
+        finally:
+            w.close()
+
+    base = mean_level()
+    assert mean_level(light_scale=0.4) < base - 10
+    assert mean_level(camera_gain=1.4) > base + 10
