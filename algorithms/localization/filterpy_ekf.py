@@ -26,9 +26,12 @@ __all__ = ["FilterpyJointEkf"]
 
 
 class FilterpyJointEkf(JointEkf):
-    """:class:`JointEkf` whose measurement update is filterpy's (reset rule kept)."""
+    """:class:`JointEkf` whose measurement update is filterpy's (reset rule kept).
 
-    def _update(self, box: BoundingBox) -> bool:
+    The chapter's filter only: our additions (gating, box sanity) are not applied here.
+    """
+
+    def _update(self, box: BoundingBox) -> tuple[bool, bool]:
         assert self.x is not None and self.P is not None
         p = self.params
         ekf = ExtendedKalmanFilter(dim_x=N_STATE, dim_z=4)
@@ -40,5 +43,5 @@ class FilterpyJointEkf(JointEkf):
         self.x = np.asarray(ekf.x, dtype=np.float64).ravel()
         self.P = 0.5 * (ekf.P + ekf.P.T)
         if float(np.linalg.norm(self.x - prior)) > p.reset_sigma:
-            return self._reset_from(box, prior)
-        return False
+            return self._reset_from(box, prior), True
+        return False, True

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import NON_NEGATIVE, POSITIVE, validated
+from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, UNIT, Interval, validated
 from algorithms.errors import ValidationError
 from algorithms.geometry import matrix_from_euler_zyx
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
@@ -59,7 +59,12 @@ _EYE = np.eye(N_STATE)
 
 @dataclass(frozen=True, kw_only=True)
 @validated(box_noise_lambda=NON_NEGATIVE, reset_sigma=POSITIVE, target_height_m=POSITIVE,
-           target_width_m=POSITIVE)
+           target_width_m=POSITIVE, gate_probability=Interval(0.0, 1.0, high_open=True),
+           gate_max_rejections=NON_NEGATIVE_INT,
+           partial_height_ratio=UNIT, partial_aspect_ratio=NON_NEGATIVE,
+           border_margin_px=NON_NEGATIVE, velocity_decay_s=NON_NEGATIVE,
+           velocity_decay_after_s=NON_NEGATIVE, imm_switch_per_s=POSITIVE,
+           imm_stop_noise_scale=NON_NEGATIVE)
 class JointEkfParams:
     """Free parameters and constants of the filters.
 
@@ -77,6 +82,40 @@ class JointEkfParams:
         Step (f): a correction ``|x - x^-|`` larger than this resets the target.
     target_height_m, target_width_m : float
         ``h0`` and ``w0`` of Eq. 3.13.
+    gate_probability : float
+        Our addition (0: off, the chapter's filter). A box whose innovation's squared
+        Mahalanobis distance exceeds this quantile of the chi-square distribution (one degree
+        of freedom per measured row; 0.999: 18.5 for four) is not used; after
+        ``gate_max_rejections`` consecutive rejected boxes the target is re-placed from the box
+        (step (f)'s reset).
+    gate_max_rejections : int
+    box_sanity : bool
+        Our addition (False: off). A box touching the image border (within
+        ``border_margin_px``; needs the mount's image size) gives no size on that axis: only
+        ``u``/``v`` of the other axis and the size of the untouched axis are used. A box whose
+        height falls below ``partial_height_ratio`` of the predicted one while its aspect
+        ``w/h`` grows by more than ``partial_aspect_ratio`` (relative) is a partial view (an
+        occluder hides the legs, not a distance change): only its horizontal centre (the
+        bearing) is used.
+    partial_height_ratio, partial_aspect_ratio, border_margin_px : float
+    velocity_decay_s : float
+        Our addition (0: off). While no box has come for ``velocity_decay_after_s``, the
+        target's velocity decays with this time constant (people stop and turn; the
+        constant-velocity model would carry a hidden person away at full speed).
+    velocity_decay_after_s : float
+    stationary_target : bool
+        The target stands still (velocity held at zero; its position still wanders with the
+        rho1, rho2 noise): the stop model of :class:`algorithms.localization.imm.ImmJointEkf`.
+    imm : bool
+        Our addition (False: off). Run the joint filter as an interacting multiple model of
+        this constant-velocity filter and a stop model (:mod:`algorithms.localization.imm`),
+        for stop-and-go and looping people.
+    imm_switch_per_s : float
+        Rate of switching between walking and standing (Markov chain of the IMM).
+    imm_stop_noise_scale : float
+        The stop model's target position noise is ``imm_stop_noise_scale * rho2`` (its rho1 is
+        0: it has no velocity); 1 keeps the walking model's, so that the two models differ in
+        their motion alone.
 
     The defaults are placeholders of the right order; the evaluation loads values fitted on
     training simulations (``scenarios/params/joint_ekf.yaml``), as the dissertation fitted
@@ -90,6 +129,18 @@ class JointEkfParams:
     reset_sigma: float = 1.5
     target_height_m: float = 1.75
     target_width_m: float = 0.5
+    gate_probability: float = 0.0
+    gate_max_rejections: int = 10
+    box_sanity: bool = False
+    partial_height_ratio: float = 0.75
+    partial_aspect_ratio: float = 0.35
+    border_margin_px: float = 2.0
+    velocity_decay_s: float = 0.0
+    velocity_decay_after_s: float = 0.25
+    stationary_target: bool = False
+    imm: bool = False
+    imm_switch_per_s: float = 0.5
+    imm_stop_noise_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if len(self.rho) != 8 or any(not (r >= 0 and math.isfinite(r)) for r in self.rho):
@@ -104,7 +155,8 @@ class CameraMount:
     """The camera on the robot.
 
     ``robot_from_camera`` (OpenCV camera frame) and the pinhole focal lengths and principal
-    point of the (undistorted) image.
+    point of the (undistorted) image; ``width`` and ``height`` of the image (0: unknown), which
+    the box-sanity check needs to tell a box cut by the image border.
     """
 
     robot_from_camera: Pose
@@ -112,6 +164,8 @@ class CameraMount:
     fy: float
     cx: float
     cy: float
+    width: int = 0
+    height: int = 0
 
     def __post_init__(self) -> None:
         inv = self.robot_from_camera.inverse()
@@ -122,10 +176,12 @@ class CameraMount:
 
     @classmethod
     def front(cls, fx: float, fy: float, cx: float, cy: float,
-              position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)) -> CameraMount:
+              position_m: tuple[float, float, float] = (0.21, 0.0, 0.01), width: int = 0,
+              height: int = 0) -> CameraMount:
         """A forward-looking camera: optical axis along robot x, image x along robot -y."""
         r = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-        return cls(Pose(r, np.asarray(position_m, dtype=np.float64)), fx, fy, cx, cy)
+        return cls(Pose(r, np.asarray(position_m, dtype=np.float64)), fx, fy, cx, cy, width,
+                   height)
 
 
 # --------------------------------------------------------------------------------------------
@@ -173,7 +229,6 @@ def transition_jacobian(x: NDArray[np.float64], v_robot: tuple[float, float],
 
 
 _DIAG = np.diag_indices(N_STATE)
-_DIAG4 = np.diag_indices(4)
 
 
 def _process_noise_diag(x: NDArray[np.float64], roll: float, pitch: float, d_yaw: float,
@@ -377,6 +432,15 @@ class _Odometry:
     vy: float
 
 
+def _gate_thresholds(probability: float) -> tuple[float, ...]:
+    """Chi-square quantiles for 1..4 degrees of freedom (empty when gating is off)."""
+    if probability <= 0:
+        return ()
+    from scipy.stats import chi2
+
+    return tuple(float(chi2.ppf(probability, k)) for k in (1, 2, 3, 4))
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
@@ -401,6 +465,12 @@ class JointEkf:
         self.t_s: float | None = None
         self._odo: _Odometry | None = None
         self.resets = 0
+        self.rejected = 0        # boxes refused by the gate (our addition)
+        self.partial = 0         # boxes used for their bearing only (our addition)
+        self._rejections = 0     # consecutive
+        self._last_box_t: float | None = None
+        self._gates = _gate_thresholds(self.params.gate_probability)
+        self.last_log_likelihood: float | None = None
 
     @property
     def initialized(self) -> bool:
@@ -436,6 +506,17 @@ class JointEkf:
             return
         f = transition_jacobian(self.x, v, dt)
         self.x = transition(self.x, v, u, dt)
+        p = self.params
+        if p.stationary_target:  # the IMM's stop model: the person stands still
+            self.x[0:3] -= dt * self.x[3:6]
+            self.x[3:6] = 0.0
+            f[0, 3] = f[1, 4] = f[2, 5] = 0.0
+            f[3, 3] = f[4, 4] = f[5, 5] = 0.0
+        elif p.velocity_decay_s > 0 and self._last_box_t is not None and \
+                t_s - self._last_box_t > p.velocity_decay_after_s:
+            a = math.exp(-dt / p.velocity_decay_s)  # unmeasured: the target slows down
+            self.x[3:6] *= a
+            f[3, 3] = f[4, 4] = f[5, 5] = a
         self.P = f @ self.P @ f.T
         self.P[_DIAG] += _process_noise_diag(self.x, roll, pitch, u[2], dt, self.params)
         self.t_s = t_s
@@ -452,6 +533,7 @@ class JointEkf:
             if box is None:
                 return EkfOutput(t_s, np.full(3, np.nan), False)
             self._initialize(t_s, box)
+            self._last_box_t = t_s
             return EkfOutput(t_s, self.target_in_robot(), True, False)
         assert self.t_s is not None  # set with the state
         if t_s > self.t_s:
@@ -461,8 +543,10 @@ class JointEkf:
                           o.pitch if o else 0.0)
         if box is None:
             return EkfOutput(t_s, self.target_in_robot(), False)
-        reset = self._update(box)
-        return EkfOutput(t_s, self.target_in_robot(), True, reset)
+        reset, used = self._update(box)
+        if used:
+            self._last_box_t = t_s
+        return EkfOutput(t_s, self.target_in_robot(), used, reset)
 
     def _initialize(self, t_s: float, box: BoundingBox) -> None:
         p = self.params
@@ -476,27 +560,69 @@ class JointEkf:
         self.P[0:6, 0:6] = _initial_target_covariance(box, j, p)
         self.t_s = t_s
 
-    def _update(self, box: BoundingBox) -> bool:
+    def _rows(self, box: BoundingBox, z_pred: NDArray[np.float64]) -> list[int]:
+        """Which of ``(u, v, w, h)`` this box measures (box sanity; all four when off)."""
+        p, m = self.params, self.mount
+        if not p.box_sanity:
+            return [0, 1, 2, 3]
+        x0, y0, x1, y1 = box.xyxy
+        e = p.border_margin_px
+        cut_x = m.width > 0 and (x0 <= e or x1 >= m.width - e)
+        cut_y = m.height > 0 and (y0 <= e or y1 >= m.height - e)
+        if not cut_y and z_pred[3] > 0 and box.h > 0:
+            aspect = (box.w / box.h) / (z_pred[2] / z_pred[3])
+            if box.h < p.partial_height_ratio * z_pred[3] and aspect > 1 + p.partial_aspect_ratio:
+                self.partial += 1
+                return [] if cut_x else [0]  # a partial view: the bearing only
+        rows = ([] if cut_x else [0, 2]) + ([] if cut_y else [1, 3])  # (u, w), (v, h)
+        if len(rows) < 4:
+            self.partial += 1
+        return sorted(rows)
+
+    def _update(self, box: BoundingBox) -> tuple[bool, bool]:
+        """Correct with a box; returns (reset, used)."""
         assert self.x is not None and self.P is not None
         p = self.params
-        z = box_measurement(box)
         x_prior = self.x
         z_pred, h = measure_with_jacobian(x_prior, self.mount, p)
+        rows = self._rows(box, z_pred)
+        self.last_log_likelihood = None
+        if not rows:
+            return False, False
+        lam2 = p.box_noise_lambda ** 2
+        noise = np.array([lam2 * box.w * box.w, lam2 * box.h * box.h, lam2 * box.w * box.w,
+                          lam2 * box.h * box.h])  # S of Eq. 3.20
+        z = box_measurement(box)
+        if len(rows) < 4:
+            z, z_pred, h, noise = z[rows], z_pred[rows], h[rows], noise[rows]
         pht = self.P @ h.T
         s = h @ pht
-        lam2 = p.box_noise_lambda ** 2
-        s[_DIAG4] += (lam2 * box.w * box.w, lam2 * box.h * box.h, lam2 * box.w * box.w,
-                      lam2 * box.h * box.h)  # S of Eq. 3.20
-        k = pht @ np.linalg.inv(s)
-        x_post = x_prior + k @ (z - z_pred)
+        s[np.diag_indices(len(rows))] += noise
+        s_inv = np.linalg.inv(s)
+        innovation = z - z_pred
+        d2 = float(innovation @ s_inv @ innovation)
+        sign, logdet = np.linalg.slogdet(s)
+        #: log N(innovation; 0, S) of the last box (the IMM's model likelihood)
+        self.last_log_likelihood = -0.5 * (d2 + logdet + len(rows) * math.log(2 * math.pi))
+        if self._gates:
+            if d2 > self._gates[len(rows) - 1]:
+                self.rejected += 1
+                self._rejections += 1
+                if self._rejections > p.gate_max_rejections:
+                    self._rejections = 0
+                    return self._reset_from(box, x_prior), True
+                return False, False
+            self._rejections = 0
+        k = pht @ s_inv
+        x_post = x_prior + k @ innovation
         self.P -= k @ pht.T
         self.P += self.P.T
         self.P *= 0.5
         self.x = x_post
         dx = x_post - x_prior
         if math.sqrt(float(dx @ dx)) > p.reset_sigma:
-            return self._reset_from(box, x_prior)
-        return False
+            return self._reset_from(box, x_prior), True
+        return False, True
 
     def _reset_from(self, box: BoundingBox, x_prior: NDArray[np.float64]) -> bool:
         """Step (f): keep the robot, re-place the target from this box (Eqs. 3.19, 3.21)."""
@@ -518,6 +644,16 @@ class JointEkf:
             return np.full(3, np.nan)
         r = matrix_from_euler_zyx(self.x[9], self.x[10], self.x[11])
         return r.T @ (self.x[0:3] - self.x[6:9])
+
+    def target_velocity_in_robot(self) -> NDArray[np.float64]:
+        """The target's ground velocity expressed in the robot's body axes.
+
+        NaN before the first box.
+        """
+        if self.x is None:
+            return np.full(3, np.nan)
+        r = matrix_from_euler_zyx(self.x[9], self.x[10], self.x[11])
+        return r.T @ self.x[3:6]
 
 
 @dataclass

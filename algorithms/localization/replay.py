@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from algorithms.localization.imm import make_joint_filter
 from algorithms.localization.joint_ekf import (
     CameraMount,
-    JointEkf,
     JointEkfParams,
     TargetEkf,
     no_filter_estimate,
@@ -54,7 +54,7 @@ def replay(navdata: Sequence[NavdataSample], frames: Sequence[tuple[float, Bound
     """
     params = params or JointEkfParams()
     sensor_params = sensor_params or params
-    joint, target = JointEkf(mount, params), TargetEkf(mount, sensor_params)
+    joint, target = make_joint_filter(mount, params), TargetEkf(mount, sensor_params)
     use = set(methods)
     n = len(frames)
     est = {m: np.full((n, 3), np.nan) for m in METHODS}

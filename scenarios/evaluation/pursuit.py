@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -53,8 +53,13 @@ def save_ekf_params(path: str | Path, joint: JointEkfParams, sensor: JointEkfPar
     from recordings.atomic import write_text_atomic
 
     def d(p: JointEkfParams) -> dict:
-        return {"box_noise_lambda": p.box_noise_lambda, "eta": float(p.eta),
-                "rho": [float(r) for r in p.rho], "reset_sigma": float(p.reset_sigma)}
+        out = {"box_noise_lambda": p.box_noise_lambda, "eta": float(p.eta),
+               "rho": [float(r) for r in p.rho], "reset_sigma": float(p.reset_sigma)}
+        default = JointEkfParams()
+        for f in fields(JointEkfParams):  # our additions, where they are switched on
+            if f.name not in out and getattr(p, f.name) != getattr(default, f.name):
+                out[f.name] = getattr(p, f.name)
+        return out
 
     head = "".join(f"# {line}\n" for line in comment.splitlines())
     return write_text_atomic(path, head + yaml.safe_dump({"joint": d(joint),
@@ -66,7 +71,7 @@ def mount_for(intrinsics: CameraIntrinsics,
               position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)) -> CameraMount:
     """The front-camera mount of the AR.Drone for given intrinsics (pinhole part)."""
     return CameraMount.front(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
-                             position_m)
+                             position_m, intrinsics.width, intrinsics.height)
 
 
 @dataclass
@@ -125,7 +130,7 @@ def tracker_metrics(flight: TrackedFlight, truth_boxes: Sequence[BoundingBox | N
     truth = list(truth_boxes)[start:]
     vis = np.asarray(visible, dtype=np.float64)[start:]
     present = vis >= PRESENT_VISIBLE_FRACTION
-    absent = (vis < ABSENT_VISIBLE_FRACTION) | np.array([t is None for t in truth])
+    absent = (vis < ABSENT_VISIBLE_FRACTION) | np.array([t is None for t in truth], dtype=bool)
     out: dict = {"experiment_iv": experiment_iv_rates(pred, truth, present, absent),
                  "otb": otb_scores(pred, truth), **flight.timing()}
     out["definitions"] = (f"present: visible fraction >= {PRESENT_VISIBLE_FRACTION}; absent: "

@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -157,3 +158,99 @@ def test_undistort_box():
     assert pin.w > box.w and pin.h > box.h  # barrel distortion shrank it near the border
     same = undistort_box(box, CameraIntrinsics(640, 360, 500, 500, 320, 180))
     assert same == box
+
+
+# -- our additions: gating, box sanity, velocity decay ---------------------------------------
+
+SIZED = CameraMount.front(550.0, 550.0, 319.5, 239.5, width=640, height=480)
+
+
+def _walk(params, boxes, mount=SIZED, dt=0.05):
+    """A still robot; navdata at each frame time, then the frame's box."""
+    f = JointEkf(mount, params)
+    out = []
+    for i, b in enumerate(boxes):
+        t = i * dt
+        f.navdata(NavdataSample(t, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+        out.append(f.box(t, b).target_robot_m)
+    return f, np.array(out)
+
+
+def _box_at(distance, lateral=0.0, params=P):
+    """The box of a target ``distance`` ahead (centre height = camera height)."""
+    h = 550.0 * params.target_height_m / distance
+    w = 550.0 * params.target_width_m / distance
+    u = 319.5 - 550.0 * lateral / distance
+    return BoundingBox(u - w / 2, 239.5 - h / 2, w, h)
+
+
+def test_additions_off_by_default_keep_the_chapter_filter():
+    boxes = [_box_at(4.0 + 0.02 * i) for i in range(20)]
+    _, a = _walk(P, boxes)
+    _, b = _walk(JointEkfParams(gate_probability=0.0, box_sanity=False, velocity_decay_s=0.0),
+                 boxes)
+    np.testing.assert_array_equal(a, b)
+
+
+def test_gate_refuses_an_outlier_box_and_resets_after_persistent_ones():
+    params = JointEkfParams(gate_probability=0.999, gate_max_rejections=3, reset_sigma=100.0)
+    good = [_box_at(4.0)] * 15
+    f, est = _walk(params, [*good, _box_at(4.0, lateral=2.5), *good])
+    assert f.rejected == 1 and f.resets == 0
+    assert abs(est[15, 1]) < 0.05  # the outlier did not pull the estimate sideways
+    f, est = _walk(params, [*good, *[_box_at(4.0, lateral=2.5)] * 6])
+    assert f.resets == 1 and est[-1, 1] == pytest.approx(2.5, abs=0.2)
+    with pytest.raises(ValidationError, match="gate_probability"):
+        JointEkfParams(gate_probability=1.0)
+
+
+def test_box_sanity_ignores_the_size_of_cut_and_partial_boxes():
+    good = [_box_at(4.0)] * 15
+    full = _box_at(4.0)
+    legs_hidden = BoundingBox(full.x, full.y, full.w, full.h * 0.5)  # shrinks, aspect grows
+    chapter, _ = _walk(P, good)
+    for params, expect_far in ((P, True), (JointEkfParams(box_sanity=True), False)):
+        f, est = _walk(params, [*good, *[legs_hidden] * 5])
+        assert bool(est[-1, 0] > 5.0) is expect_far, est[-1]
+    f, _ = _walk(JointEkfParams(box_sanity=True), [*good, legs_hidden])
+    assert f.partial == 1
+    # a box cut by the bottom edge: height unreliable, the distance holds
+    cut = BoundingBox(full.x, 300.0, full.w, 180.0)
+    _, est = _walk(JointEkfParams(box_sanity=True), [*good, *[cut] * 5])
+    assert est[-1, 0] == pytest.approx(4.0, abs=0.3)
+    # without an image size the border is unknown: the sizes are used
+    _, est = _walk(JointEkfParams(box_sanity=True), [*good, *[cut] * 5], mount=MOUNT)
+    assert est[-1, 0] > 4.8
+
+
+def test_velocity_decays_while_unmeasured():
+    moving = [_box_at(4.0 + 0.06 * i) for i in range(40)]  # 1.2 m/s away
+    params = JointEkfParams(velocity_decay_s=0.5, velocity_decay_after_s=0.2)
+    for p, slows in ((P, False), (params, True)):
+        f, est = _walk(p, [*moving, *[None] * 40])
+        v = f.target_velocity_in_robot()
+        assert bool(abs(v[0]) < 0.1) is slows, v
+    assert np.all(np.isnan(JointEkf(SIZED, P).target_velocity_in_robot()))
+
+
+def test_imm_follows_a_person_who_stops():
+    from algorithms.localization.imm import ImmJointEkf, make_joint_filter
+
+    fitted = JointEkfParams()  # a constant-velocity model that learns the walk
+    walk = [_box_at(4.0 + 0.06 * i) for i in range(40)]  # 1.2 m/s away for 2 s
+    stand = [_box_at(4.0 + 0.06 * 39)] * 60               # then 3 s still
+    truth_end = 4.0 + 0.06 * 39
+    cv, est_cv = _walk(fitted, [*walk, *stand])
+    imm_params = replace(fitted, imm=True, imm_switch_per_s=0.5)
+    f = make_joint_filter(SIZED, imm_params)
+    assert isinstance(f, ImmJointEkf)
+    est, walking = [], []
+    for i, b in enumerate([*walk, *stand]):
+        f.navdata(NavdataSample(i * 0.05, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+        est.append(f.box(i * 0.05, b).target_robot_m)
+        walking.append(f.walking_probability)
+    est_imm = np.array(est)
+    assert walking[-1] < walking[39] - 0.1  # the stop model takes over when the person stops
+    err = lambda e: np.abs(e[45:60, 0] - truth_end).mean()  # noqa: E731 - the first second still
+    assert err(est_imm) < err(est_cv)
+    assert abs(f.target_velocity_in_robot()[0]) < abs(cv.target_velocity_in_robot()[0]) + 1e-9
