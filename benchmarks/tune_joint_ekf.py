@@ -10,6 +10,12 @@ combination. The score of a setting is the mean over the rendered scenarios of i
 divided by the better baseline's (sensor correction or no filter: below 1 is best of three),
 with Experiment I's mean RMSE at each noise level beside it (it must not grow). The
 evaluation seeds (200-202 of ``eval_joint_ekf.py``) are never read here.
+
+``--refit NAME`` then refits the chapter's nine free parameters (eta, rho1..rho8; the
+dissertation fitted them by gradient descent) with candidate NAME's additions on, by L-BFGS-B
+on log-parameters with finite-difference gradients, on the same training flights: objective
+the mean rendered ratio (as the score) plus the mean Experiment I ratio to the chapter filter.
+``--write FILE`` saves the result in the format of ``scenarios/params/joint_ekf.yaml``.
 """
 
 from __future__ import annotations
@@ -22,7 +28,56 @@ import numpy as np
 from _report import emit, machine, machine_info
 from eval_joint_ekf import EXP1_LEVELS, RENDERED, _job, score
 
-from scenarios.evaluation.pursuit import load_ekf_params
+from algorithms.localization.replay import replay, rmse
+from scenarios.evaluation.pursuit import load_ekf_params, mount_for, save_ekf_params
+
+_FLIGHTS: dict = {}
+
+
+def _init_worker(flights: dict) -> None:
+    _FLIGHTS.update(flights)
+
+
+def _joint_rmse(args: tuple) -> float:
+    key, params = args
+    f = _FLIGHTS[key]
+    run = replay(f["navdata"], f["frames"], mount_for(f["intrinsics"], f["camera_pos_m"]),
+                 params, params, ("joint",))
+    return rmse(run.estimates["joint"], f["truth"], run.measured)
+
+
+def refit(flights: dict, start: object, base: dict, seeds: list[int], exp1_seeds: list[int],
+          workers: int, iterations: int) -> tuple[object, list[float]]:
+    """L-BFGS-B on log(eta, rho1..rho8) from ``start``; returns the fit and the objective trace."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from scipy.optimize import minimize
+
+    rendered = [f"{n}-seed{s}" for n in RENDERED for s in seeds]
+    exp1 = [f"exp1-{lv:.2f}-seed{s}" for lv in EXP1_LEVELS for s in exp1_seeds]
+    best_base = {k: min(base[k]["sensor_correction"]["measured"], base[k]["no_filter"]
+                        ["measured"]) for k in rendered}
+    chapter = {k: base[k]["chapter"]["measured"] for k in exp1}
+    trace: list[float] = []
+    with ProcessPoolExecutor(max(1, workers), initializer=_init_worker,
+                             initargs=(flights,)) as pool:
+        def objective(theta: np.ndarray) -> float:
+            v = np.exp(theta)
+            p = replace(start, eta=float(v[0]), rho=tuple(float(x) for x in v[1:9]))
+            keys = rendered + exp1
+            vals = dict(zip(keys, pool.map(_joint_rmse, [(k, p) for k in keys])))
+            r = np.mean([vals[k] / best_base[k] for k in rendered])
+            e = np.mean([vals[k] / chapter[k] for k in exp1])
+            out = float(r + e) if np.isfinite(r + e) else 1e6
+            trace.append(out)
+            return out
+
+        theta0 = np.log(np.maximum([start.eta, *start.rho], 1e-8))  # type: ignore[attr-defined]
+        res = minimize(objective, theta0, method="L-BFGS-B",
+                       bounds=[(t - 4.0, t + 4.0) for t in theta0],
+                       options={"maxiter": iterations, "eps": 0.05})
+    v = np.exp(res.x)
+    return replace(start, eta=float(v[0]), rho=tuple(float(x) for x in v[1:9])), trace
 
 
 def candidates(joint: object) -> dict:
@@ -61,6 +116,10 @@ def main() -> None:
     ap.add_argument("--seeds", default="300,301")
     ap.add_argument("--exp1-start", type=int, default=1001)
     ap.add_argument("--exp1-seeds", type=int, default=4)
+    ap.add_argument("--refit", help="candidate whose additions the refit keeps")
+    ap.add_argument("--iterations", type=int, default=8)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--write", help="parameter file to write the refit to")
     ap.add_argument("--out")
     args = ap.parse_args()
     try:
@@ -98,9 +157,26 @@ def main() -> None:
     baselines = {n: {b: round(float(np.mean([base[f"{n}-seed{s}"][b]["measured"]
                                              for s in seeds])), 4)
                      for b in ("sensor_correction", "no_filter")} for n in RENDERED}
-    emit({"machine": machine(), "machine_info": machine_info(), "training_seeds": seeds,
-          "exp1_training_seeds": exp1_seeds, "ranking": ranked, "candidates": table,
-          "baselines_rmse_m": baselines}, args.out)
+    res = {"machine": machine(), "machine_info": machine_info(), "training_seeds": seeds,
+           "exp1_training_seeds": exp1_seeds, "ranking": ranked, "candidates": table,
+           "baselines_rmse_m": baselines}
+    if args.refit:
+        if args.refit not in cands:
+            ap.error(f"--refit: unknown candidate {args.refit!r}; expected one of {list(cands)}")
+        fitted, trace = refit(flights, cands[args.refit], base, seeds, exp1_seeds,
+                              args.workers, args.iterations)
+        per = {n: round(float(np.mean([score(flights[f"{n}-seed{s}"], {"x": fitted}, sensor)
+                                       ["x"]["measured"] for s in seeds])), 4)
+               for n in RENDERED}
+        res["refit"] = {"from": args.refit, "eta": fitted.eta, "rho": list(fitted.rho),
+                        "objective_start": trace[0], "objective_end": min(trace),
+                        "evaluations": len(trace), "rendered_rmse_m": per}
+        if args.write:
+            save_ekf_params(args.write, fitted, sensor, comment=(
+                f"benchmarks/tune_joint_ekf.py --refit {args.refit}: additions chosen and the "
+                f"nine free parameters refitted on the training flights (rendered seeds "
+                f"{seeds}, Experiment I seeds {exp1_seeds}); sensor_correction unchanged"))
+    emit(res, args.out)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from algorithms.checks import NON_NEGATIVE, POSITIVE, UNIT, validated
+from algorithms.control.pursuit import tilt_for_velocity
 from sim.ardrone import ArDroneCommand, ArDroneParams
 
 __all__ = ["FollowerParams", "HoverOnly", "ScriptedFollower"]
@@ -140,10 +141,9 @@ class ScriptedFollower:
         bearing = math.atan2(ry, rx) + self._look_away(t_s)
         yaw_cmd = p.yaw_gain_per_s * bearing / dr.control_yaw_rad_s
         v_des_x, v_des_y = c * vwx + s * vwy, -s * vwx + c * vwy
-        g = 9.81
 
         def tilt(v_des: float, v: float) -> float:
-            return math.atan(dr.drag_per_s * v_des / g) + p.velocity_gain_rad_per_mps * (v_des - v)
+            return tilt_for_velocity(v_des, v, dr.drag_per_s, p.velocity_gain_rad_per_mps)
 
         cmd = [tilt(v_des_y, vdy) / dr.euler_angle_max_rad,  # roll: left + moves left
                tilt(v_des_x, vdx) / dr.euler_angle_max_rad,

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from algorithms.checks import NON_NEGATIVE_INT, validated
+from algorithms.control.pursuit import CommandLimits, PursuitControllerParams
 from algorithms.tracking.camshift import CamshiftParams
 from algorithms.tracking.peers import TrackerName
 from algorithms.types import navdata_array
@@ -26,6 +27,7 @@ from recordings.pursuit_truth import read_pursuit_truth
 from recordings.video import VideoReader
 from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome, save_figure
+from sim.human import PathKind
 from sim.pursuers import FollowerParams, HoverOnly, ScriptedFollower
 from sim.pursuit_world import PursuitWorldParams
 
@@ -45,6 +47,9 @@ class PursuerKind(enum.StrEnum):
 
     SCRIPTED = "scripted"  # :class:`sim.pursuers.ScriptedFollower`, a human-like operator
     HOVER = "hover"        # :class:`sim.pursuers.HoverOnly`
+    #: :class:`scenarios.evaluation.closed_loop.PerceptionPursuer`: tracker -> joint EKF ->
+    #: :class:`algorithms.control.pursuit.PursuitController`, from camera and navdata only
+    CLOSED_LOOP = "closed_loop"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,17 +71,28 @@ class FlightConfig:
     pursuer : PursuerKind
     follower : sim.pursuers.FollowerParams
         The scripted operator (used when ``pursuer`` is ``scripted``).
+    controller : algorithms.control.pursuit.PursuitControllerParams
+        The closed-loop controller (``pursuer: closed_loop``); its command limits are always
+        the drone's (``world.drone``), as the SDK settings of the vehicle it flies.
+    latency_s : float
+        Closed loop: from a camera frame to its command reaching the firmware (the AR.Drone's
+        video and command link; 0.1 s).
     """
 
     duration_s: float = 30.0
     world: PursuitWorldParams = field(default_factory=PursuitWorldParams)
     pursuer: PursuerKind = PursuerKind.SCRIPTED
     follower: FollowerParams = field(default_factory=FollowerParams)
+    controller: PursuitControllerParams = field(default_factory=PursuitControllerParams)
+    latency_s: float = 0.1
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):
             raise ConfigError(f"duration_s: expected a positive number of seconds, got "
                               f"{self.duration_s}")
+        if not (math.isfinite(self.latency_s) and self.latency_s >= 0):
+            raise ConfigError(f"latency_s: expected a number of seconds >= 0, got "
+                              f"{self.latency_s}")
 
     def with_odometry_noise(self, level: float) -> FlightConfig:
         """The same flight with ``world.navdata.odometry_noise_level = level``."""
@@ -110,6 +126,12 @@ class PursuitConfig:
     ekf_params : str
         Parameter file of the filters; ``default`` is the fitted file shipped in
         ``scenarios/params/joint_ekf.yaml``.
+    path_mix : list of PathKind
+        When not empty, the seed picks the person's walk: ``path_mix[seed % len(path_mix)]``
+        replaces ``flight.world.path.kind`` (the closed-loop scenarios' mixed default).
+    reference : bool
+        Closed loop: also fly the scripted truth follower in the same world (box mode, no
+        rendering) as the upper reference, scored the same way.
     """
 
     mode: PursuitMode = PursuitMode.RENDERED
@@ -120,12 +142,17 @@ class PursuitConfig:
     tracker_name: TrackerName = TrackerName.CAMSHIFT
     tracker: CamshiftParams = field(default_factory=CamshiftParams)
     ekf_params: str = "default"
+    path_mix: tuple[PathKind, ...] = ()
+    reference: bool = False
 
 
 def make_pursuer(flight: FlightConfig, rng: np.random.Generator) -> ScriptedFollower | HoverOnly:
-    """The flight's pursuer."""
+    """The flight's scripted or hover pursuer (the closed loop is built by :func:`run`)."""
     if flight.pursuer is PursuerKind.HOVER:
         return HoverOnly()
+    if flight.pursuer is PursuerKind.CLOSED_LOOP:
+        raise ConfigError("pursuer closed_loop: flown by the pursuit runner (tracker, filter "
+                          "and controller), not by make_pursuer")
     drone = flight.world.drone
     return ScriptedFollower(flight.follower, drone, rng, drone.control_hz)
 
@@ -146,12 +173,12 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     from sim.flight_recording import FlightRecorder
     from sim.pursuit_world import build_pursuit_world
 
-    flight = config.flight
+    flight = _with_path_mix(config, ctx.seed)
     params = flight.world
     world_ss, pursuer_ss = ctx.seeds.spawn(2)
+    ref_ss = np.random.SeedSequence(world_ss.entropy, spawn_key=world_ss.spawn_key)
     t0 = time.perf_counter()
     world = build_pursuit_world(params, world_ss, render=config.mode is PursuitMode.RENDERED)
-    pursuer = make_pursuer(flight, np.random.default_rng(pursuer_ss))
     recorder = FlightRecorder(ctx.out_dir / "recording", params.camera) if config.record \
         else None
     n_frames = round(flight.duration_s * params.camera.fps)
@@ -160,24 +187,35 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     from scenarios.evaluation.pursuit import TrackedFlight
 
     tracked = TrackedFlight(config.tracker, config.tracker_name)
-    do_track = config.evaluate and config.mode is PursuitMode.RENDERED
+    closed = flight.pursuer is PursuerKind.CLOSED_LOOP
+    rendered = config.mode is PursuitMode.RENDERED
+    do_track = (config.evaluate or closed) and rendered
+    pursuer = _closed_loop_pursuer(config, flight, tracked if rendered else None) if closed \
+        else make_pursuer(flight, np.random.default_rng(pursuer_ss))
 
     def on_frame(fr: object) -> None:
         if recorder:
             recorder.add_frame(fr)  # type: ignore[arg-type]
         box = None
-        if do_track:
-            t = fr.truth  # type: ignore[attr-defined]
-            init = t.box if (t.box is not None and t.visible_fraction >= 0.9) else None
+        t = fr.truth  # type: ignore[attr-defined]
+        init = t.box if (t.box is not None and t.visible_fraction >= 0.9) else None
+        if closed:
+            box = pursuer.on_frame(fr.t_s, fr.rgb, init, fr.sensor_box)  # type: ignore
+        elif do_track:
             r = tracked.add(fr.t_s, fr.rgb, init)  # type: ignore[attr-defined]
             box = r.box if r is not None else (init if tracked.tracker is not None else None)
         if fr.index in picks and fr.rgb is not None:  # type: ignore[attr-defined]
             samples.append((fr, box))
 
+    def on_navdata(sample: object) -> None:
+        if recorder:
+            recorder.add_navdata(sample)  # type: ignore[arg-type]
+        if closed:
+            pursuer.on_navdata(sample)  # type: ignore[union-attr]
+
     chase = None
     try:
-        log = fly(world, pursuer, flight.duration_s,
-                  on_navdata=recorder.add_navdata if recorder else None, on_frame=on_frame,
+        log = fly(world, pursuer, flight.duration_s, on_navdata=on_navdata, on_frame=on_frame,
                   progress=ctx.progress)
         ctx.timings["flight_s"] = time.perf_counter() - t0
         if config.mode is PursuitMode.RENDERED:
@@ -185,6 +223,11 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     finally:
         world.close()
     metrics = _world_metrics(config, params, world, log)
+    if closed:
+        t3 = time.perf_counter()
+        metrics["closed_loop"] = _closed_loop_metrics(config, flight, log, pursuer, tracked,
+                                                      ref_ss)
+        ctx.timings["closed_loop_s"] = time.perf_counter() - t3
     loc_run = None
     if config.evaluate:
         t2 = time.perf_counter()
@@ -211,6 +254,8 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
         f"target {hidden['longest_gap_s']:.2f} s.",
         f"- Crashed: {log.crashed_at_s is not None}.",
     ])
+    if "closed_loop" in metrics:
+        report += "\n\n" + _closed_loop_report(metrics["closed_loop"], flight)
     if "localization" in metrics:
         lm = metrics["localization"]["rmse_measured_frames_m"]
         report += "\n\n## Localization (target in the robot frame)\n\n" + "\n".join(
@@ -227,6 +272,81 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     if "recording" in metrics:
         passed = bool(metrics["recording"]["consistent"]) and log.crashed_at_s is None
     return RunOutcome(metrics, report, plots, passed)
+
+
+def _with_path_mix(config: PursuitConfig, seed: int) -> FlightConfig:
+    """The flight with the seed's walk when ``path_mix`` is set."""
+    flight = config.flight
+    if not config.path_mix:
+        return flight
+    kind = PathKind(config.path_mix[seed % len(config.path_mix)])
+    world = flight.world
+    return replace(flight, world=replace(world, path=replace(world.path, kind=kind)))
+
+
+def _closed_loop_pursuer(config: PursuitConfig, flight: FlightConfig,
+                         tracked: object) -> object:
+    from scenarios.evaluation.closed_loop import PerceptionPursuer
+    from scenarios.evaluation.pursuit import load_ekf_params
+
+    drone = flight.world.drone
+    limits = CommandLimits(euler_angle_max_rad=drone.euler_angle_max_rad,
+                           control_vz_max_mps=drone.control_vz_max_mps,
+                           control_yaw_rad_s=drone.control_yaw_rad_s)
+    joint, _ = load_ekf_params(config.ekf_params)
+    return PerceptionPursuer(replace(flight.controller, limits=limits),
+                             flight.world.camera.intrinsics, joint,
+                             tracked,  # type: ignore[arg-type]
+                             flight.latency_s, drone.camera_pos_m)
+
+
+def _closed_loop_metrics(config: PursuitConfig, flight: FlightConfig, log: object,
+                         pursuer: object, tracked: object,
+                         ref_ss: np.random.SeedSequence) -> dict:
+    """The closed-loop scores, and the scripted truth follower's in the same world."""
+    from scenarios.evaluation.closed_loop import closed_loop_metrics
+    from sim.flight import fly
+    from sim.pursuit_world import build_pursuit_world
+
+    fps = flight.world.camera.fps
+    desired = flight.controller.desired_distance_m
+    frames = log.frames  # type: ignore[attr-defined]
+    boxes = (tracked.boxes if config.mode is PursuitMode.RENDERED  # type: ignore[attr-defined]
+             else [f.sensor_box for f in frames])
+    out = closed_loop_metrics(frames, desired, fps, log.crashed_at_s is not None,  # type: ignore
+                              pursuer.frames, boxes)  # type: ignore[attr-defined]
+    if config.reference:
+        world = build_pursuit_world(flight.world, ref_ss, render=False)
+        try:
+            follower = replace(flight.follower, distance_m=desired)
+            ref = fly(world, ScriptedFollower(follower, flight.world.drone,
+                                              np.random.default_rng(0),
+                                              flight.world.drone.control_hz), flight.duration_s)
+        finally:
+            world.close()
+        out["reference_scripted"] = closed_loop_metrics(ref.frames, desired, fps,
+                                                        ref.crashed_at_s is not None)
+    return out
+
+
+def _closed_loop_report(m: dict, flight: FlightConfig) -> str:
+    lines = ["## Closed loop (camera and navdata only)", "",
+             f"- Person in view {100 * m['in_view_fraction']:.1f} % of {m['frames']} frames, "
+             f"tracked (IoU >= 0.5) {100 * m.get('tracked_fraction', float('nan')):.1f} % of "
+             f"the frames where it is present; crashed: {m['crashed']}.",
+             f"- Distance {m['distance_mean_m']:.2f} m on average (desired "
+             f"{flight.controller.desired_distance_m:g} m), error RMS "
+             f"{m['distance_error_rms_m']:.2f} m; lost {m['lost_events']} times, recovered "
+             f"{m['recovered_events']}" + (f" after {m['recovery_time_mean_s']:.2f} s on average"
+                                           if m["recovery_time_mean_s"] is not None else "")
+             + ".",
+             f"- {m['definitions']}."]
+    ref = m.get("reference_scripted")
+    if ref:
+        lines.append(f"- Scripted truth follower in the same world (upper reference): in view "
+                     f"{100 * ref['in_view_fraction']:.1f} %, distance error RMS "
+                     f"{ref['distance_error_rms_m']:.2f} m, crashed: {ref['crashed']}.")
+    return "\n".join(lines)
 
 
 def _evaluate(config: PursuitConfig, params: PursuitWorldParams, log: object, tracked: object,
@@ -291,7 +411,7 @@ def _plot_robot_frame(ctx: RunContext, log: object, run: object) -> str:
     import matplotlib.pyplot as plt
 
     frames = log.frames  # type: ignore[attr-defined]
-    truth = np.array([f.truth.target_drone_m for f in frames])
+    truth = np.array([f.truth.target_drone_m for f in frames]).reshape(-1, 3)
     t = run.t_s  # type: ignore[attr-defined]
     fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
     styles = {"joint": ("C3", "-", "joint EKF"), "sensor_correction": ("C0", "--",

@@ -1,0 +1,1 @@
+"""Controllers that close the loop through the testbed's perception (our addition)."""

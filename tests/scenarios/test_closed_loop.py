@@ -1,0 +1,41 @@
+"""The closed-loop pursuit scenarios: flown from the camera and navdata, scored, recorded."""
+
+import json
+
+import pytest
+
+from scenarios.registry import resolve
+from scenarios.runner import run_scenario
+
+
+@pytest.mark.parametrize("scene", ["park", "room", "corridor"])
+def test_closed_loop_scenario_flies_records_and_scores(tmp_path, scene):
+    over = ["flight.duration_s=3.0", "sample_frames=1"]
+    folder, outcome = run_scenario(resolve(f"pursuit-closed-loop-{scene}"), seed=7,
+                                   overrides=over, out_dir=tmp_path / "a")
+    m = json.loads((folder / "metrics.json").read_text())
+    cl = m["closed_loop"]
+    assert cl["frames"] == 60 and not cl["crashed"]
+    assert cl["in_view_fraction"] == 1.0 and cl["tracked_fraction"] > 0.8
+    assert cl["phase_fractions"]["pursue"] > 0.9
+    ref = cl["reference_scripted"]
+    assert ref["frames"] == 60 and ref["in_view_fraction"] == 1.0
+    assert m["recording"]["consistent"] and set(m["localization"]["rmse_measured_frames_m"]) == {
+        "joint", "sensor_correction", "no_filter"}
+    assert "## Closed loop" in (folder / "report.md").read_text()
+    if scene == "park":  # same seed, same flight (the metrics carry no wall times)
+        again, _ = run_scenario(resolve("pursuit-closed-loop-park"), seed=7, overrides=over,
+                                out_dir=tmp_path / "b")
+        assert (again / "metrics.json").read_text() == (folder / "metrics.json").read_text()
+
+
+def test_closed_loop_in_box_mode_and_path_mix(tmp_path):
+    folder, _ = run_scenario(resolve("pursuit-closed-loop-room"), seed=3,
+                             overrides=["mode=box", "record=false", "flight.duration_s=4.0",
+                                        "reference=false"], out_dir=tmp_path / "box")
+    m = json.loads((folder / "metrics.json").read_text())
+    assert m["closed_loop"]["in_view_fraction"] == 1.0 and "reference_scripted" not in \
+        m["closed_loop"]
+    cfg = (folder / "config.yaml").read_text()
+    assert "path_mix" in cfg  # seed 3 of the mix: stop_and_go
+    assert "stop_and_go" in (folder / "report.md").read_text()
