@@ -11,9 +11,11 @@ Run: ``python benchmarks/eval_joint_ekf.py [--scenarios a,b] [--seeds 200,201]
 2. **Experiment I**: box-sensor flights (``pursuit-experiment-1``'s flight) at odometry noise
    0, 15, 30, 60 and 100 % on ``--exp1-seeds`` seeds (1, 2, ...: that scenario's own seeds).
 3. Every flight is replayed with the three estimators of 3.2.3 and with the joint filter's
-   variants: ``chapter`` (the fitted file, additions off), ``+gate`` (Mahalanobis gating at
-   0.999), ``+sanity`` (border-cut and partial-view boxes), ``+decay`` (velocity decay while
-   unmeasured), ``all`` (the three together). RMSE of the target in the robot frame on the
+   variants: ``chapter`` (the box-sensor fit, additions off), ``+gate`` (Mahalanobis gating),
+   ``+sanity`` (border-cut and partial-view boxes), ``+decay`` (velocity decay while
+   unmeasured), ``+imm`` (walking/standing IMM), ``all`` (gate, sanity, decay), and on the
+   rendered flights the shipped tracker-box filter (``joint_tracker``) beside sensor
+   correction with its own tracker-box fit. RMSE of the target in the robot frame on the
    frames with a box, and (rendered) on all frames after the first box.
 """
 
@@ -39,12 +41,16 @@ EXP1_LEVELS = (0.0, 0.15, 0.3, 0.6, 1.0)
 
 
 def variants(joint: JointEkfParams) -> dict[str, JointEkfParams]:
-    """The joint filter's variants (from the fitted parameters)."""
-    gate = dict(gate_probability=0.999)
+    """The joint filter's variants: the box-sensor fit with each addition as shipped for tracker
+    boxes (``scenarios/params/joint_ekf.yaml``, ``joint_tracker``), alone and together."""
+    tracker, _ = load_ekf_params("default", "tracker")
+    gate = dict(gate_probability=tracker.gate_probability,
+                gate_max_rejections=tracker.gate_max_rejections)
     sanity = dict(box_sanity=True)
-    decay = dict(velocity_decay_s=1.0)
+    decay = dict(velocity_decay_s=tracker.velocity_decay_s)
     return {"chapter": joint, "+gate": replace(joint, **gate),
             "+sanity": replace(joint, **sanity), "+decay": replace(joint, **decay),
+            "+imm": replace(joint, imm=True, imm_switch_per_s=0.2),
             "all": replace(joint, **gate, **sanity, **decay)}
 
 
@@ -110,10 +116,18 @@ def _job(args: tuple) -> tuple[str, dict]:
     return key, _cached(cache, key, fn, a, b)
 
 
-def score(flight: dict, joints: dict[str, JointEkfParams], sensor: JointEkfParams) -> dict:
+def score(flight: dict, joints: dict[str, JointEkfParams], sensor: JointEkfParams,
+          sensor_tracker: JointEkfParams | None = None) -> dict:
+    """RMSE of each joint variant, and (with the ``chapter`` variant) of both baselines;
+    ``sensor_tracker`` adds sensor correction with its tracker-box parameters."""
     mount = mount_for(flight["intrinsics"], flight["camera_pos_m"])
     truth = flight["truth"]
     out: dict = {}
+    if sensor_tracker is not None:
+        run = replay(flight["navdata"], flight["frames"], mount, sensor_tracker, sensor_tracker,
+                     ("sensor_correction",))
+        out["sensor_correction_tracker"] = {
+            "measured": rmse(run.estimates["sensor_correction"], truth, run.measured)}
     for name, joint in joints.items():
         methods = ("joint", "sensor_correction", "no_filter") if name == "chapter" \
             else ("joint",)
@@ -155,12 +169,16 @@ def main() -> None:
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         flights = dict(pool.map(_job, jobs))
     joint, sensor = load_ekf_params("default")
+    tracker_joint, tracker_sensor = load_ekf_params("default", "tracker")
     joints = variants(joint)
-    rows = {key: score(f, joints, sensor) for key, f in flights.items()}
+    rendered_joints = {**joints, "shipped (joint_tracker)": tracker_joint}
+    rows = {key: (score(f, rendered_joints, sensor, tracker_sensor) if not key.startswith("exp1")
+                  else score(f, joints, sensor)) for key, f in flights.items()}
     table: dict = {}
     for n in names:
         table[n] = {}
-        for label in [*joints, "sensor_correction", "no_filter"]:
+        for label in [*rendered_joints, "sensor_correction", "sensor_correction_tracker",
+                      "no_filter"]:
             vals = [rows[f"{n}-seed{s}"][label]["measured"] for s in seeds]
             table[n][label] = float(np.nanmean(vals))
     exp1: dict = {}
@@ -172,7 +190,9 @@ def main() -> None:
     res = {"machine": machine(), "machine_info": machine_info(), "seeds": seeds,
            "exp1_seeds": exp1_seeds,
            "definitions": "RMSE [m] of the target in the robot frame over the frames with a box, "
-                          "mean over seeds; chapter = the fitted joint EKF without additions",
+                          "mean over seeds; chapter = the box-sensor fit without additions; "
+                          "shipped = joint_tracker of scenarios/params/joint_ekf.yaml (tracker "
+                          "boxes); sensor_correction_tracker = the baseline's tracker-box fit",
            "rendered_rmse_m": table, "experiment1_rmse_m": exp1, "per_flight": rows}
     emit(res, args.out)
 

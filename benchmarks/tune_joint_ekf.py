@@ -11,16 +11,18 @@ divided by the better baseline's (sensor correction or no filter: below 1 is bes
 with Experiment I's mean RMSE at each noise level beside it (it must not grow). The
 evaluation seeds (200-202 of ``eval_joint_ekf.py``) are never read here.
 
-``--refit NAME`` then refits the chapter's nine free parameters (eta, rho1..rho8; the
-dissertation fitted them by gradient descent) with candidate NAME's additions on, by L-BFGS-B
-on log-parameters with finite-difference gradients, on the same training flights: objective
-the mean rendered ratio (as the score) plus the mean Experiment I ratio to the chapter filter.
+``--refit NAME`` then fits both filters for tracker boxes (:func:`refit_tracker`): the joint
+EKF with candidate NAME's additions and the sensor-correction baseline, each by a grid over
+``--scales`` of its target process noise, on the rendered training flights alone; the
+box-sensor parameters (Experiment I's) stay as fitted. ``--write FILE`` writes both pairs.
 ``--write FILE`` saves the result in the format of ``scenarios/params/joint_ekf.yaml``.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,38 +48,52 @@ def _joint_rmse(args: tuple) -> float:
     return rmse(run.estimates["joint"], f["truth"], run.measured)
 
 
-def refit(flights: dict, start: object, base: dict, seeds: list[int], exp1_seeds: list[int],
-          workers: int, iterations: int) -> tuple[object, list[float]]:
-    """L-BFGS-B on log(eta, rho1..rho8) from ``start``; returns the fit and the objective trace."""
+def _scaled(p: object, sp: float, sv: float) -> object:
+    r0 = p.rho  # type: ignore[attr-defined]
+    return replace(p, eta=p.eta * sv,  # type: ignore[attr-defined]
+                   rho=(r0[0] * sp, r0[1] * sp, r0[2] * sv, r0[3] * sv, *r0[4:]))
+
+
+def refit_tracker(flights: dict, joint: object, sensor: object, base: dict, seeds: list[int],
+                  workers: int, scales: tuple[float, ...]) -> tuple[object, object, list[dict]]:
+    """Both filters' target process noise for tracker boxes, on the rendered training flights.
+
+    For each filter (the joint EKF with its additions, and the sensor-correction baseline,
+    each from its box-sensor fit) a grid over a scale of the target-position noise (rho1,
+    rho2) and one of the target-velocity noise (eta, rho3, rho4); the objective is the mean
+    over flights of the filter's RMSE over no filter's (which has no parameters), so both
+    baselines are tuned the same way. A grid, not gradients: gating and resets make the
+    objective discontinuous.
+    """
     from concurrent.futures import ProcessPoolExecutor
 
-    from scipy.optimize import minimize
-
     rendered = [f"{n}-seed{s}" for n in RENDERED for s in seeds]
-    exp1 = [f"exp1-{lv:.2f}-seed{s}" for lv in EXP1_LEVELS for s in exp1_seeds]
-    best_base = {k: min(base[k]["sensor_correction"]["measured"], base[k]["no_filter"]
-                        ["measured"]) for k in rendered}
-    chapter = {k: base[k]["chapter"]["measured"] for k in exp1}
-    trace: list[float] = []
+    nf = {k: base[k]["no_filter"]["measured"] for k in rendered}
+    trace: list[dict] = []
+    best = {"joint": (math.inf, joint), "sensor_correction": (math.inf, sensor)}
     with ProcessPoolExecutor(max(1, workers), initializer=_init_worker,
                              initargs=(flights,)) as pool:
-        def objective(theta: np.ndarray) -> float:
-            v = np.exp(theta)
-            p = replace(start, eta=float(v[0]), rho=tuple(float(x) for x in v[1:9]))
-            keys = rendered + exp1
-            vals = dict(zip(keys, pool.map(_joint_rmse, [(k, p) for k in keys])))
-            r = np.mean([vals[k] / best_base[k] for k in rendered])
-            e = np.mean([vals[k] / chapter[k] for k in exp1])
-            out = float(r + e) if np.isfinite(r + e) else 1e6
-            trace.append(out)
-            return out
+        for method, start in (("joint", joint), ("sensor_correction", sensor)):
+            for sp in scales:
+                for sv in scales:
+                    p = _scaled(start, sp, sv)
+                    vals = list(pool.map(_method_rmse, [(k, method, p) for k in rendered]))
+                    obj = float(np.mean([v / nf[k] for k, v in zip(rendered, vals)]))
+                    trace.append({"method": method, "position_scale": sp, "velocity_scale": sv,
+                                  "ratio_to_no_filter": obj})
+                    print(f"refit {method}: position x{sp:g}, velocity x{sv:g}: {obj:.3f} of "
+                          "no filter", file=sys.stderr, flush=True)
+                    if obj < best[method][0]:
+                        best[method] = (obj, p)
+    return best["joint"][1], best["sensor_correction"][1], trace
 
-        theta0 = np.log(np.maximum([start.eta, *start.rho], 1e-8))  # type: ignore[attr-defined]
-        res = minimize(objective, theta0, method="L-BFGS-B",
-                       bounds=[(t - 4.0, t + 4.0) for t in theta0],
-                       options={"maxiter": iterations, "eps": 0.05})
-    v = np.exp(res.x)
-    return replace(start, eta=float(v[0]), rho=tuple(float(x) for x in v[1:9])), trace
+
+def _method_rmse(args: tuple) -> float:
+    key, method, params = args
+    f = _FLIGHTS[key]
+    run = replay(f["navdata"], f["frames"], mount_for(f["intrinsics"], f["camera_pos_m"]),
+                 params, params, (method,))
+    return rmse(run.estimates[method], f["truth"], run.measured)
 
 
 def candidates(joint: object) -> dict:
@@ -117,7 +133,7 @@ def main() -> None:
     ap.add_argument("--exp1-start", type=int, default=1001)
     ap.add_argument("--exp1-seeds", type=int, default=4)
     ap.add_argument("--refit", help="candidate whose additions the refit keeps")
-    ap.add_argument("--iterations", type=int, default=8)
+    ap.add_argument("--scales", default="0.5,1,2,4,8", help="noise scales the refit scans")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--write", help="parameter file to write the refit to")
     ap.add_argument("--out")
@@ -136,6 +152,10 @@ def main() -> None:
     flights = dict(_job(j) for j in jobs)
     joint, sensor = load_ekf_params("default")
     cands = candidates(joint)
+    if args.refit:  # score only the chapter and the candidate the refit starts from
+        if args.refit not in cands:
+            ap.error(f"--refit: unknown candidate {args.refit!r}; expected one of {list(cands)}")
+        cands = {k: v for k, v in cands.items() if k in ("chapter", args.refit)}
     base = {k: score(f, {"chapter": joint}, sensor) for k, f in flights.items()}
     table = {}
     for name, params in cands.items():
@@ -161,21 +181,25 @@ def main() -> None:
            "exp1_training_seeds": exp1_seeds, "ranking": ranked, "candidates": table,
            "baselines_rmse_m": baselines}
     if args.refit:
-        if args.refit not in cands:
-            ap.error(f"--refit: unknown candidate {args.refit!r}; expected one of {list(cands)}")
-        fitted, trace = refit(flights, cands[args.refit], base, seeds, exp1_seeds,
-                              args.workers, args.iterations)
-        per = {n: round(float(np.mean([score(flights[f"{n}-seed{s}"], {"x": fitted}, sensor)
-                                       ["x"]["measured"] for s in seeds])), 4)
+        scales = tuple(float(x) for x in args.scales.split(",") if x)
+        tj, ts, trace = refit_tracker(flights, cands[args.refit], sensor, base, seeds,
+                                      args.workers, scales)
+        per = {n: {m: round(float(np.mean([score(flights[f"{n}-seed{s}"], {"x": tj}, ts)
+                                           ["x" if m == "joint" else m]["measured"]
+                                           for s in seeds])), 4) for m in ("joint",)}
                for n in RENDERED}
-        res["refit"] = {"from": args.refit, "eta": fitted.eta, "rho": list(fitted.rho),
-                        "objective_start": trace[0], "objective_end": min(trace),
-                        "evaluations": len(trace), "rendered_rmse_m": per}
+        res["refit"] = {"from": args.refit, "joint_tracker": {"eta": tj.eta, "rho": list(tj.rho)},
+                        "sensor_correction_tracker": {"eta": ts.eta, "rho": list(ts.rho)},
+                        "scan": trace, "rendered_rmse_m": per}
         if args.write:
-            save_ekf_params(args.write, fitted, sensor, comment=(
-                f"benchmarks/tune_joint_ekf.py --refit {args.refit}: additions chosen and the "
-                f"nine free parameters refitted on the training flights (rendered seeds "
-                f"{seeds}, Experiment I seeds {exp1_seeds}); sensor_correction unchanged"))
+            save_ekf_params(args.write, joint, sensor, tracker=(tj, ts), comment=(
+                "joint and sensor_correction: fitted by pursuit-ekf-fit on box-sensor seeds "
+                "[1001, 1002, 1003, 1004], noise levels [0.05, 0.15, 0.3, 0.1]; reset_sigma 1.5 "
+                "after the fit.\n"
+                f"joint_tracker and sensor_correction_tracker (boxes from a visual tracker): "
+                f"benchmarks/tune_joint_ekf.py --refit {args.refit} --scales {args.scales}: "
+                f"the additions chosen and both filters' target noise scaled on rendered "
+                f"training flights, seeds {seeds} of every rendered pursuit scenario."))
     emit(res, args.out)
 
 

@@ -119,7 +119,9 @@ class JointEkfParams:
 
     The defaults are placeholders of the right order; the evaluation loads values fitted on
     training simulations (``scenarios/params/joint_ekf.yaml``), as the dissertation fitted
-    its nine free parameters by gradient descent.
+    its nine free parameters by gradient descent: one set for the box sensor of 3.3 (white
+    box noise, Experiment I) and one for boxes from a visual tracker (biased, correlated
+    errors: more target process noise, with the additions on).
     """
 
     box_noise_lambda: float = 0.1

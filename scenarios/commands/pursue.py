@@ -319,7 +319,7 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
                     f"the navdata ({samples[0].t_s:.3f}-{samples[-1].t_s:.3f} s) does not "
                     f"overlap the frames ({stamps[0]:.3f}-{stamps[-1]:.3f} s); put them on one "
                     "clock with --navdata-offset SECONDS")
-            joint, sensor = load_ekf_params(config.ekf_params)
+            joint, sensor = load_ekf_params(config.ekf_params, "tracker")
             run = localization(samples, stamps, boxes, intrinsics, joint, sensor)
             used = sum(1 for s in samples if s.t_s <= stamps[-1] + 1e-9)
             metrics["localization"] = {"navdata_samples": len(samples),

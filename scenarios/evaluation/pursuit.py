@@ -34,22 +34,47 @@ PRESENT_VISIBLE_FRACTION = 0.5
 ABSENT_VISIBLE_FRACTION = 0.05
 
 
-def load_ekf_params(path: str | Path = "default") -> tuple[JointEkfParams, JointEkfParams]:
-    """The joint filter's and the sensor-correction baseline's parameters from a YAML file."""
+#: The two kinds of boxes the filters are fitted for.
+BOX_SOURCES = ("sensor", "tracker")
+
+
+def load_ekf_params(path: str | Path = "default", boxes: str = "sensor"
+                    ) -> tuple[JointEkfParams, JointEkfParams]:
+    """The joint filter's and the sensor-correction baseline's parameters from a YAML file.
+
+    ``boxes`` says where the boxes come from: ``sensor`` (the box sensor of 3.3, white noise of
+    Eq. 3.20: the keys ``joint`` and ``sensor_correction``, fitted as the dissertation did) or
+    ``tracker`` (a visual tracker on rendered or real video: the keys ``joint_tracker`` and
+    ``sensor_correction_tracker`` when the file has them, else the sensor's).
+    """
+    if boxes not in BOX_SOURCES:
+        raise ConfigError(f"boxes: expected one of {BOX_SOURCES}, got {boxes!r}")
     p = DEFAULT_EKF_PARAMS if str(path) == "default" else Path(path)
     data = read_yaml_mapping(p, "EKF parameter")
-    if set(data) != {"joint", "sensor_correction"}:
-        raise ConfigError(f"{p}: expected the keys 'joint' and 'sensor_correction'")
+    keys = {"joint", "sensor_correction"}
+    optional = {"joint_tracker", "sensor_correction_tracker"}
+    if not keys <= set(data) or not set(data) <= keys | optional:
+        raise ConfigError(f"{p}: expected the keys 'joint' and 'sensor_correction' (and "
+                          f"optionally 'joint_tracker', 'sensor_correction_tracker'), got "
+                          f"{sorted(data)}")
+    suffix = "_tracker" if boxes == "tracker" else ""
+    jk = f"joint{suffix}" if f"joint{suffix}" in data else "joint"
+    sk = f"sensor_correction{suffix}" if f"sensor_correction{suffix}" in data else \
+        "sensor_correction"
     try:
-        return (build(JointEkfParams, data["joint"], "joint"),
-                build(JointEkfParams, data["sensor_correction"], "sensor_correction"))
+        return build(JointEkfParams, data[jk], jk), build(JointEkfParams, data[sk], sk)
     except (ConfigError, ValueError) as exc:
         raise ConfigError(f"{p}: {exc}") from None
 
 
 def save_ekf_params(path: str | Path, joint: JointEkfParams, sensor: JointEkfParams,
-                    comment: str = "") -> Path:
-    """Write a parameter file that :func:`load_ekf_params` reads."""
+                    comment: str = "", tracker: tuple[JointEkfParams, JointEkfParams] | None = None
+                    ) -> Path:
+    """Write a parameter file that :func:`load_ekf_params` reads.
+
+    ``tracker``: the pair for tracker boxes, written as ``joint_tracker`` and
+    ``sensor_correction_tracker``.
+    """
     from recordings.atomic import write_text_atomic
 
     def d(p: JointEkfParams) -> dict:
@@ -62,9 +87,10 @@ def save_ekf_params(path: str | Path, joint: JointEkfParams, sensor: JointEkfPar
         return out
 
     head = "".join(f"# {line}\n" for line in comment.splitlines())
-    return write_text_atomic(path, head + yaml.safe_dump({"joint": d(joint),
-                                                         "sensor_correction": d(sensor)},
-                                                        sort_keys=False))
+    data = {"joint": d(joint), "sensor_correction": d(sensor)}
+    if tracker is not None:
+        data.update(joint_tracker=d(tracker[0]), sensor_correction_tracker=d(tracker[1]))
+    return write_text_atomic(path, head + yaml.safe_dump(data, sort_keys=False))
 
 
 def mount_for(intrinsics: CameraIntrinsics,

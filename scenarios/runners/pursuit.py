@@ -241,6 +241,8 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     plots = [_plot_trajectory(ctx, log, world), _plot_visibility(ctx, log)]
     if loc_run is not None:
         plots.append(_plot_robot_frame(ctx, log, loc_run))
+    if closed and log.frames:
+        plots.append(_plot_closed_loop(ctx, log, pursuer, flight))
     if samples:
         plots.append(_plot_frames(ctx, samples, chase))
     hidden = metrics["target"]
@@ -293,7 +295,8 @@ def _closed_loop_pursuer(config: PursuitConfig, flight: FlightConfig,
     limits = CommandLimits(euler_angle_max_rad=drone.euler_angle_max_rad,
                            control_vz_max_mps=drone.control_vz_max_mps,
                            control_yaw_rad_s=drone.control_yaw_rad_s)
-    joint, _ = load_ekf_params(config.ekf_params)
+    boxes = "tracker" if config.mode is PursuitMode.RENDERED else "sensor"
+    joint, _ = load_ekf_params(config.ekf_params, boxes)
     return PerceptionPursuer(replace(flight.controller, limits=limits),
                              flight.world.camera.intrinsics, joint,
                              tracked,  # type: ignore[arg-type]
@@ -327,6 +330,45 @@ def _closed_loop_metrics(config: PursuitConfig, flight: FlightConfig, log: objec
         out["reference_scripted"] = closed_loop_metrics(ref.frames, desired, fps,
                                                         ref.crashed_at_s is not None)
     return out
+
+
+def _plot_closed_loop(ctx: RunContext, log: object, pursuer: object, flight: FlightConfig
+                      ) -> str:
+    """Distance to the person, the controller's phase and its commands over the flight."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from algorithms.control.pursuit import ControlPhase
+
+    frames = log.frames  # type: ignore[attr-defined]
+    controls = pursuer.frames[:len(frames)]  # type: ignore[attr-defined]
+    t = np.array([f.t_s for f in frames])
+    rel = np.array([f.truth.target_drone_m for f in frames])
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    a1.plot(t, np.linalg.norm(rel[:, :2], axis=1), color="C2", label="distance (truth)")
+    est = np.array([c.estimate_robot_m if c.estimate_robot_m else (np.nan,) * 3
+                    for c in controls])
+    a1.plot(t[:len(est)], np.linalg.norm(est[:, :2], axis=1), color="C3", lw=1,
+            label="distance (joint EKF)")
+    a1.axhline(flight.controller.desired_distance_m, color="k", ls=":", label="desired")
+    colours = {ControlPhase.HOLD: "C1", ControlPhase.SEARCH: "C3", ControlPhase.REACQUIRE: "C0"}
+    for c0, c1 in zip(controls, controls[1:]):
+        if c0.phase in colours:
+            a1.axvspan(c0.t_s, c1.t_s, color=colours[c0.phase], alpha=0.15, lw=0)
+    a1.set_ylabel("m")
+    a1.legend(fontsize=8)
+    a1.set_title("closed loop: shaded hold (orange), search (red), reacquire (blue)",
+                 fontsize=9)
+    cmd = np.array([c.command for c in controls]).reshape(-1, 4)
+    for k, name in enumerate(("roll", "pitch", "yaw rate", "vz")):
+        a2.plot(t[:len(cmd)], cmd[:, k], lw=1, label=name)
+    a2.set_ylabel("command (normalised)")
+    a2.set_xlabel("t [s]")
+    a2.legend(fontsize=8, ncol=4)
+    fig.tight_layout()
+    return save_figure(fig, ctx.out_dir / "closed_loop.png")
 
 
 def _closed_loop_report(m: dict, flight: FlightConfig) -> str:
@@ -373,7 +415,8 @@ def _evaluate(config: PursuitConfig, params: PursuitWorldParams, log: object, tr
         _write_track_csv(ctx.out_dir / "track.csv", frames, tracked)
     else:
         boxes = [f.sensor_box for f in frames]
-    joint, sensor = load_ekf_params(config.ekf_params)
+    joint, sensor = load_ekf_params(config.ekf_params, "tracker" if tracked is not None
+                                    else "sensor")
     run = localization(log.navdata, [f.t_s for f in frames], boxes,  # type: ignore[attr-defined]
                        params.camera.intrinsics, joint, sensor,
                        params.drone.camera_pos_m)
