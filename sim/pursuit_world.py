@@ -340,7 +340,10 @@ def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath, clear: NDAr
         if k >= 28:
             break
         x, y = rng.uniform(lo, hi)
-        seg_d = _distance_to_path(np.array([x, y]), clear)
+        # trees keep 4 m from the walk alone, as the shipped park worlds were built (unlike
+        # the room's furniture, not from the drone's start: test_pursuit_world checks that
+        # every walk kind starts clear)
+        seg_d = _distance_to_path(np.array([x, y]), w)
         if seg_d < 4.0:
             continue
         _tree(b, k, float(x), float(y), rng)

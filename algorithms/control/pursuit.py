@@ -87,9 +87,8 @@ class CommandLimits:
 class PursuitControllerParams:
     """Gains, set-points and behaviours of :class:`PursuitController`.
 
-    The gains are our tuning on the closed-loop training seeds
-    (``scenarios/params/pursuit_controller.yaml`` records how), not the dissertation's: its
-    pursuer was flown by hand.
+    The gains are our tuning on the closed-loop training seeds 0-4
+    (``benchmarks/tune_controller.py``), not the dissertation's: its pursuer was flown by hand.
 
     Attributes
     ----------

@@ -10,8 +10,8 @@ description: >
   fly one). The scripted truth follower flies the same world beside it as the upper reference.
 tags: [pursuit, closed-loop]
 seed: 100
-# tuning seeds: 0-4 (controller gains, scenarios/params/pursuit_controller.yaml); evaluation
-# seeds of the sweep: 100-109
+# tuning seeds: 0-4 (controller gains, benchmarks/tune_controller.py); evaluation seeds of the
+# sweep pursuit-closed-loop: 100-109
 tuning_seeds: [0, 1, 2, 3, 4]
 config:
   mode: rendered

@@ -23,6 +23,7 @@ def test_closed_loop_scenario_flies_records_and_scores(tmp_path, scene):
     assert m["recording"]["consistent"] and set(m["localization"]["rmse_measured_frames_m"]) == {
         "joint", "sensor_correction", "no_filter"}
     assert "## Closed loop" in (folder / "report.md").read_text()
+    assert (folder / "closed_loop.png").is_file()
     if scene == "park":  # same seed, same flight (the metrics carry no wall times)
         again, _ = run_scenario(resolve("pursuit-closed-loop-park"), seed=7, overrides=over,
                                 out_dir=tmp_path / "b")
