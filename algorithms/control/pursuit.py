@@ -13,9 +13,13 @@ tracker's box as the bearing when the frame has one:
   ``min_distance_m``), flown with the inverse of the vehicle's steady state,
   ``tilt = atan(c_drag v / g)``, plus velocity feedback from navdata (tum_ardrone's model of
   the AR.Drone, Engel, Sturm & Cremers 2012);
-- **vertical speed to hold the person's height in the image**: the target's centre is kept at a
-  depression angle below the optical axis (``desired_depression_rad``), within an altitude
-  band from navdata;
+- **vertical speed to hold the person's height in the image**: the camera is held
+  ``d tan(desired_depression_rad)`` above the person's centre (``target_centre_height_m``
+  above the ground), so the person stays at the same image row at any distance ``d``; the
+  altitude comes from navdata, the distance from the filter (clipped to
+  [``min_distance_m``, 2 ``desired_distance_m``]), within an altitude band. (The filter's own
+  height estimate rests on the box's vertical centre and size, which partial and border-cut
+  boxes bias by a metre: on rendered flights it drove the drone to the ground.)
 - **AR.Drone command limits and rates**: commands are normalised by the SDK's
   ``euler_angle_max``, ``control_vz_max`` and ``control_yaw`` and clipped to [-1, 1], and each may
   change by at most ``command_slew_per_s`` per second;
@@ -39,7 +43,14 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, check_array, validated
+from algorithms.checks import (
+    NON_NEGATIVE,
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    UNIT,
+    check_array,
+    validated,
+)
 from algorithms.errors import ValidationError
 from algorithms.types import NavdataSample
 
@@ -80,10 +91,12 @@ class CommandLimits:
            distance_gain_per_s=NON_NEGATIVE, max_speed_mps=POSITIVE,
            velocity_gain_rad_per_mps=NON_NEGATIVE, drag_per_s=NON_NEGATIVE,
            yaw_gain_per_s=NON_NEGATIVE, height_gain_per_s=NON_NEGATIVE,
+           target_centre_height_m=NON_NEGATIVE,
            min_altitude_m=POSITIVE, max_altitude_m=POSITIVE, command_slew_per_s=POSITIVE,
            hold_after_s=NON_NEGATIVE, search_after_s=NON_NEGATIVE,
            search_yaw_rate_rad_s=NON_NEGATIVE, takeover_frames=NON_NEGATIVE_INT,
-           lookahead_s=NON_NEGATIVE)
+           lookahead_s=NON_NEGATIVE, lateral_speed_mps=NON_NEGATIVE,
+           bearing_rate_feedforward=UNIT)
 class PursuitControllerParams:
     """Gains, set-points and behaviours of :class:`PursuitController`.
 
@@ -107,10 +120,12 @@ class PursuitControllerParams:
     yaw_gain_per_s : float
         Yaw rate per radian of bearing.
     desired_depression_rad : float
-        The person's centre is held this far below the optical axis (6 deg: a camera 0.4 m
-        above the person's centre at 4 m).
+        The person's centre is held this far below the optical axis (6 deg: a camera 0.42 m
+        above the person's centre at 4 m, the start altitude of 1.3 m).
+    target_centre_height_m : float
+        Height of the person's centre above the ground (``h0 / 2`` of Eq. 3.13's 1.75 m).
     height_gain_per_s : float
-        Vertical speed per metre of height error.
+        Vertical speed per metre of altitude error.
     min_altitude_m, max_altitude_m : float
         Altitude band (navdata altitude); indoor ceilings are 2.8-3.2 m.
     command_slew_per_s : float
@@ -124,6 +139,11 @@ class PursuitControllerParams:
         Consecutive frames with a box before pursuit resumes.
     lookahead_s : float
         The vehicle needs about 1.7 s to change speed: the back-off rule looks that far ahead.
+    lateral_speed_mps : float
+        Largest speed across the line of sight (the drone turns rather than slides).
+    bearing_rate_feedforward : float
+        Weight (0..1) of the bearing rate, the relative velocity across the line of sight over
+        the distance, added to the yaw rate.
     """
 
     desired_distance_m: float = 4.0
@@ -134,15 +154,18 @@ class PursuitControllerParams:
     drag_per_s: float = 0.58
     yaw_gain_per_s: float = 1.5
     desired_depression_rad: float = math.radians(6.0)
+    target_centre_height_m: float = 0.875
     height_gain_per_s: float = 0.8
     min_altitude_m: float = 0.8
     max_altitude_m: float = 2.4
     command_slew_per_s: float = 6.0
     hold_after_s: float = 0.4
     search_after_s: float = 3.0
-    search_yaw_rate_rad_s: float = 0.7
+    search_yaw_rate_rad_s: float = 1.2
     takeover_frames: int = 3
     lookahead_s: float = 1.0
+    lateral_speed_mps: float = 0.5
+    bearing_rate_feedforward: float = 1.0
     limits: CommandLimits = field(default_factory=CommandLimits)
 
     def __post_init__(self) -> None:
@@ -234,6 +257,7 @@ class PursuitController:
         self._t: float | None = None
         self._search_sign = 1.0
         self._last_bearing = 0.0
+        self._altitude_set: float | None = None
 
     def step(self, t_s: float, estimate: TargetEstimate | None, navdata: NavdataSample | None,
              measured: bool) -> ControlOutput:
@@ -302,14 +326,6 @@ class PursuitController:
     def _yaw_command(self, yaw_rate: float) -> float:
         return yaw_rate / self.p.limits.control_yaw_rad_s
 
-    def _altitude_guard(self, vz: float, navdata: NavdataSample) -> float:
-        p = self.p
-        if navdata.altitude_m < p.min_altitude_m:
-            vz = max(vz, p.height_gain_per_s * (p.min_altitude_m - navdata.altitude_m))
-        elif navdata.altitude_m > p.max_altitude_m:
-            vz = min(vz, p.height_gain_per_s * (p.max_altitude_m - navdata.altitude_m))
-        return vz
-
     def _tilts(self, v_des_x: float, v_des_y: float, navdata: NavdataSample
                ) -> tuple[float, float]:
         p = self.p
@@ -322,12 +338,12 @@ class PursuitController:
 
     def _brake(self, navdata: NavdataSample, yaw_rate: float) -> list[float]:
         roll, pitch = self._tilts(0.0, 0.0, navdata)
-        vz = self._altitude_guard(0.0, navdata) / self.p.limits.control_vz_max_mps
+        vz = self._hold_altitude(navdata, None) / self.p.limits.control_vz_max_mps
         return [roll, pitch, self._yaw_command(yaw_rate), vz]
 
     def _pursue(self, est: TargetEstimate, navdata: NavdataSample) -> list[float]:
         p = self.p
-        x, y, z = (float(v) for v in est.position_robot_m)
+        x, y = float(est.position_robot_m[0]), float(est.position_robot_m[1])
         vtx, vty = float(est.velocity_robot_mps[0]), float(est.velocity_robot_mps[1])
         d = math.hypot(x, y)
         ux, uy = (x / d, y / d) if d > 1e-6 else (1.0, 0.0)
@@ -339,16 +355,37 @@ class PursuitController:
                                                      + 0.5)
         else:
             speed = p.distance_gain_per_s * (d - p.desired_distance_m)
-        vdx, vdy = vtx + speed * ux, vty + speed * uy
+        # along the line of sight: the target's own speed plus the distance loop; across it at
+        # most lateral_speed_mps (turning keeps a crossing person in view without flying
+        # sideways into what the camera cannot see)
+        along = vtx * ux + vty * uy
+        across = -vtx * uy + vty * ux
+        across = max(-p.lateral_speed_mps, min(p.lateral_speed_mps, across))
+        vdx = (along + speed) * ux - across * uy
+        vdy = (along + speed) * uy + across * ux
         n = math.hypot(vdx, vdy)
         if n > p.max_speed_mps:
             vdx, vdy = vdx * p.max_speed_mps / n, vdy * p.max_speed_mps / n
         roll, pitch = self._tilts(vdx, vdy, navdata)
         bearing = est.bearing_rad if est.bearing_rad is not None else math.atan2(y, x)
-        yaw = self._yaw_command(p.yaw_gain_per_s * bearing)
-        z_des = -d * math.tan(p.desired_depression_rad)  # target centre below the camera
-        vz = self._altitude_guard(p.height_gain_per_s * (z - z_des), navdata)
+        # the bearing's own rate (relative velocity across the line of sight over the distance)
+        # as feed-forward: a person crossing close by sweeps the image faster than the loop
+        rel_across = -(vtx - navdata.vx_mps) * uy + (vty - navdata.vy_mps) * ux
+        rate = p.bearing_rate_feedforward * rel_across / max(d, p.min_distance_m)
+        yaw = self._yaw_command(p.yaw_gain_per_s * bearing + rate)
+        vz = self._hold_altitude(navdata, d)
         return [roll, pitch, yaw, vz / p.limits.control_vz_max_mps]
+
+    def _hold_altitude(self, navdata: NavdataSample, distance_m: float | None) -> float:
+        """Vertical speed toward the altitude that frames the person (m/s)."""
+        p = self.p
+        if distance_m is not None:
+            d = min(max(distance_m, p.min_distance_m), 2.0 * p.desired_distance_m)
+            self._altitude_set = min(max(
+                p.target_centre_height_m + d * math.tan(p.desired_depression_rad),
+                p.min_altitude_m), p.max_altitude_m)
+        target = self._altitude_set if self._altitude_set is not None else navdata.altitude_m
+        return p.height_gain_per_s * (target - navdata.altitude_m)
 
     def _slew(self, target: list[float], dt: float) -> tuple[float, float, float, float]:
         step = self.p.command_slew_per_s * dt if dt > 0 else math.inf
