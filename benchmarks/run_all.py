@@ -99,6 +99,9 @@ BENCHES = (
           quick=("--images", "1", "--repeats", "1"), in_default_set=False),
     Bench("pursuit", "bench_pursuit.py", "", default=("--repeats", "1"),
           quick=("--duration", "5"), in_default_set=False),
+    Bench("env", "bench_env.py", "", default=("--steps", "600"),
+          quick=("--steps", "60", "--scenes", "park", "--modes", "image,box"),
+          in_default_set=False),
 )
 BY_NAME = {b.name: b for b in BENCHES}
 

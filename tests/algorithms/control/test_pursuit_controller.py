@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -63,11 +64,28 @@ def test_commands_respect_limits_and_slew_rate():
     assert all(-1.0 <= v <= 1.0 for v in out.command)
 
 
-def test_altitude_band_overrides_the_height_loop():
+def test_altitude_frames_the_person_at_any_distance_within_the_band():
     p = PursuitControllerParams(command_slew_per_s=1e6)
-    low = run(PursuitController(p), 0.0, est(z=-3.0), True, altitude=0.5).command[3]
-    high = run(PursuitController(p), 0.0, est(z=3.0), True, altitude=3.0).command[3]
-    assert low > 0 and high < 0
+    # at 4 m the camera belongs 0.875 + 4 tan(6 deg) = 1.30 m up: hold there, whatever the
+    # filter's (unreliable) height of the person says
+    assert run(PursuitController(p), 0.0, est(z=-3.0), True, altitude=1.3).command[3] == \
+        pytest.approx(0.0, abs=0.01)
+    assert run(PursuitController(p), 0.0, est(z=3.0), True, altitude=0.9).command[3] > 0
+    far = run(PursuitController(p), 0.0, est(x=8.0), True, altitude=1.3).command[3]
+    assert far > 0  # farther away: climb to keep the person at the same image row
+    high = run(PursuitController(p), 0.0, est(x=50.0), True, altitude=3.0).command[3]
+    assert high < 0  # never above max_altitude_m
+
+
+def test_turns_rather_than_slides_after_a_crossing_person():
+    p = PursuitControllerParams(command_slew_per_s=1e6, lateral_speed_mps=0.3)
+    slow = run(PursuitController(p), 0.0, est(x=4.0, vy=2.0), True).command
+    fast = run(PursuitController(replace(p, lateral_speed_mps=2.0)), 0.0,
+               est(x=4.0, vy=2.0), True).command
+    assert 0 < slow[0] < fast[0]  # roll left, limited
+    no_ff = run(PursuitController(replace(p, bearing_rate_feedforward=0.0)), 0.0,
+                est(x=4.0, vy=2.0), True).command
+    assert slow[2] > no_ff[2] == pytest.approx(0.0, abs=1e-9)  # yaw leads the crossing
 
 
 def test_lost_target_hold_search_and_takeover():
