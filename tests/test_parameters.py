@@ -30,6 +30,7 @@ SIGNED = {
     "LoopPathConfig": {"height_m", "target_height_m", "start_deg"},  # heights and a direction
     "FieldLoopConfig": {"target_height_m"},    # a height
     "ArDroneParams": {"camera_pos_m"},          # a position in the body frame
+    "WindParams": {"mean_mps"},                 # a velocity in the world frame
     "DepthNoiseParams": {"axial_z0_m"},         # the offset of the axial noise model
     "FlameParams": {"base_uv"},                 # image coordinates (may start off-frame)
     "SmokeParams": {"source_uv", "drift_px_s"},

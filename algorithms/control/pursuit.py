@@ -48,6 +48,7 @@ from algorithms.checks import (
     NON_NEGATIVE_INT,
     POSITIVE,
     UNIT,
+    Interval,
     check_array,
     validated,
 )
@@ -92,6 +93,7 @@ class CommandLimits:
            velocity_gain_rad_per_mps=NON_NEGATIVE, drag_per_s=NON_NEGATIVE,
            yaw_gain_per_s=NON_NEGATIVE, height_gain_per_s=NON_NEGATIVE,
            target_centre_height_m=NON_NEGATIVE,
+           desired_depression_rad=Interval(-1.5, 1.5),
            min_altitude_m=POSITIVE, max_altitude_m=POSITIVE, command_slew_per_s=POSITIVE,
            hold_after_s=NON_NEGATIVE, search_after_s=NON_NEGATIVE,
            search_yaw_rate_rad_s=NON_NEGATIVE, takeover_frames=NON_NEGATIVE_INT,

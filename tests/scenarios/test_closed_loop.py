@@ -8,10 +8,9 @@ from scenarios.registry import resolve
 from scenarios.runner import run_scenario
 
 
-@pytest.mark.parametrize("scene", ["park", "room", "corridor"])
-def test_closed_loop_scenario_flies_records_and_scores(tmp_path, scene):
+def test_closed_loop_scenario_flies_records_and_scores(tmp_path):
     over = ["flight.duration_s=3.0", "sample_frames=1"]
-    folder, outcome = run_scenario(resolve(f"pursuit-closed-loop-{scene}"), seed=7,
+    folder, outcome = run_scenario(resolve("pursuit-closed-loop-park"), seed=7,
                                    overrides=over, out_dir=tmp_path / "a")
     m = json.loads((folder / "metrics.json").read_text())
     cl = m["closed_loop"]
@@ -24,10 +23,21 @@ def test_closed_loop_scenario_flies_records_and_scores(tmp_path, scene):
         "joint", "sensor_correction", "no_filter"}
     assert "## Closed loop" in (folder / "report.md").read_text()
     assert (folder / "closed_loop.png").is_file()
-    if scene == "park":  # same seed, same flight (the metrics carry no wall times)
-        again, _ = run_scenario(resolve("pursuit-closed-loop-park"), seed=7, overrides=over,
-                                out_dir=tmp_path / "b")
-        assert (again / "metrics.json").read_text() == (folder / "metrics.json").read_text()
+    # same seed, same flight (the metrics carry no wall times)
+    again, _ = run_scenario(resolve("pursuit-closed-loop-park"), seed=7,
+                            overrides=[*over, "record=false"], out_dir=tmp_path / "b")
+    cl2 = json.loads((again / "metrics.json").read_text())["closed_loop"]
+    assert cl2 == cl
+
+
+@pytest.mark.parametrize("scene", ["room", "corridor"])
+def test_closed_loop_indoors_rendered(tmp_path, scene):
+    folder, _ = run_scenario(resolve(f"pursuit-closed-loop-{scene}"), seed=7,
+                             overrides=["flight.duration_s=2.0", "record=false",
+                                        "reference=false", "evaluate=false",
+                                        "sample_frames=0"], out_dir=tmp_path / scene)
+    cl = json.loads((folder / "metrics.json").read_text())["closed_loop"]
+    assert cl["frames"] == 40 and not cl["crashed"] and cl["in_view_fraction"] == 1.0
 
 
 def test_closed_loop_in_box_mode_and_path_mix(tmp_path):

@@ -4,8 +4,8 @@ description: >
   path kinds x 10 evaluation seeds (100-109; the controller was tuned on seeds 0-4), each a 30 s
   flight from the rendered QVGA camera and navdata only, with the scripted truth follower in the
   same world as the upper reference. Goal: the person in view on >= 95 % of the frames and no
-  crash, on every flight. Flights are not recorded here (record: false) to keep the 150 flights
-  to about 45 minutes on 2 cores; each scenario run alone records its flight.
+  crash, on every flight. Flights are not recorded here (record: false): the 150 flights took
+  26 minutes on 2 cores (2026-12-24); each scenario run alone records its flight.
 scenarios: [pursuit-closed-loop-park, pursuit-closed-loop-room, pursuit-closed-loop-corridor]
 seeds: {start: 100, count: 10}
 set: {path_mix: [], record: false, sample_frames: 0}
