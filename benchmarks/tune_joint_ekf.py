@@ -40,14 +40,6 @@ def _init_worker(flights: dict) -> None:
     _FLIGHTS.update(flights)
 
 
-def _joint_rmse(args: tuple) -> float:
-    key, params = args
-    f = _FLIGHTS[key]
-    run = replay(f["navdata"], f["frames"], mount_for(f["intrinsics"], f["camera_pos_m"]),
-                 params, params, ("joint",))
-    return rmse(run.estimates["joint"], f["truth"], run.measured)
-
-
 def _scaled(p: object, sp: float, sv: float) -> object:
     r0 = p.rho  # type: ignore[attr-defined]
     return replace(p, eta=p.eta * sv,  # type: ignore[attr-defined]

@@ -42,6 +42,8 @@ class ImmJointEkf:
         rho = (0.0, params.imm_stop_noise_scale * params.rho[1], *params.rho[2:])
         stop = replace(walk, stationary_target=True, rho=rho)
         self.models = (JointEkf(mount, walk), JointEkf(mount, stop))
+        for m in self.models:
+            m.keep_likelihood = True
         self.mu = np.array([0.5, 0.5])
         self._t: float | None = None
 

@@ -472,6 +472,8 @@ class JointEkf:
         self._rejections = 0     # consecutive
         self._last_box_t: float | None = None
         self._gates = _gate_thresholds(self.params.gate_probability)
+        #: set by :class:`algorithms.localization.imm.ImmJointEkf`: keep each box's likelihood
+        self.keep_likelihood = False
         self.last_log_likelihood: float | None = None
 
     @property
@@ -603,9 +605,9 @@ class JointEkf:
         s_inv = np.linalg.inv(s)
         innovation = z - z_pred
         d2 = float(innovation @ s_inv @ innovation)
-        sign, logdet = np.linalg.slogdet(s)
-        #: log N(innovation; 0, S) of the last box (the IMM's model likelihood)
-        self.last_log_likelihood = -0.5 * (d2 + logdet + len(rows) * math.log(2 * math.pi))
+        if self.keep_likelihood:  # log N(innovation; 0, S): the IMM's model likelihood
+            logdet = float(np.linalg.slogdet(s)[1])
+            self.last_log_likelihood = -0.5 * (d2 + logdet + len(rows) * math.log(2 * math.pi))
         if self._gates:
             if d2 > self._gates[len(rows) - 1]:
                 self.rejected += 1
