@@ -165,6 +165,14 @@ class ArDroneCommand:
         """All zeros: the firmware's hover mode."""
         return self.roll == 0 and self.pitch == 0 and self.yaw_rate == 0 and self.vz == 0
 
+    def flown(self) -> ArDroneCommand:
+        """The same command with the hover switch avoided: all zeros become a 1e-6 climb.
+
+        For controllers that mean "zero tilt, zero rates" and not the firmware's hover mode
+        (which brakes with its own velocity hold).
+        """
+        return ArDroneCommand(0.0, 0.0, 0.0, 1e-6) if self.is_hover else self
+
 
 def add_ardrone(b: SceneBuilder, params: ArDroneParams, *, name: str = "ardrone",
                 pos: ArrayLike = (0.0, 0.0, 1.0), yaw_rad: float = 0.0,

@@ -156,6 +156,4 @@ class ScriptedFollower:
             self._noise = [a * n + b * zi for n, zi in zip(self._noise, z)]
             cmd = [ci + p.sloppiness * 0.3 * n for ci, n in zip(cmd, self._noise)]
         cmd = [max(-1.0, min(1.0, ci)) for ci in cmd]
-        if all(ci == 0 for ci in cmd):
-            cmd[3] = 1e-6  # an exact zero command would switch the firmware to hover
-        return ArDroneCommand(*cmd)
+        return ArDroneCommand(*cmd).flown()  # exact zeros would switch the firmware to hover

@@ -115,8 +115,8 @@ class PerceptionPursuer:
                                          self.filter.target_velocity_in_robot(), bearing)
         out = self.control.step(t_s, est, self._nav, measured=pin is not None)
         cmd = ArDroneCommand(*out.command)
-        if cmd.is_hover and out.phase is not ControlPhase.WAIT:
-            cmd = ArDroneCommand(0.0, 0.0, 0.0, 1e-6)  # exact zeros would switch to hover mode
+        if out.phase is not ControlPhase.WAIT:  # waiting hovers; otherwise no hover switch
+            cmd = cmd.flown()
         self._queue.append((t_s + self.latency_s, cmd))
         e = None if est is None else tuple(float(v) for v in est.position_robot_m)
         self.frames.append(FrameControl(t_s, out.phase, pin is not None, out.command,
