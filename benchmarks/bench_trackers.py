@@ -1,8 +1,8 @@
 """Every tracker on the same frames: the chapter's CAMSHIFT tracker against the field's usual ones.
 
 Run: ``python benchmarks/bench_trackers.py [--data DIR] [--sequences a,b] [--frames N]
-[--rendered SCENARIO:SEED,...] [--trackers camshift,csrt,...] [--out FILE.json]
-[--table FILE.md]``.
+[--rendered SCENARIO:SEED,...] [--trackers camshift,csrt,...] [--starts 0,0.33,0.66]
+[--out FILE.json] [--table FILE.md]``.
 
 Trackers (:mod:`algorithms.tracking.peers`, the interface ``testbed pursue --tracker`` uses):
 the chapter's tracker (3.2.2: hue-saturation model, background weighting, adaptive suspension
@@ -51,9 +51,12 @@ DATA = SHARED_DATA / "tracking"
 WARM_FRAMES = 5
 #: the inputs our own tracker's free parameters were chosen on (``algorithms.tracking.staple``);
 #: the table marks them and gives the mean over the others (held out) apart
-CALIBRATION = ("otb_Crossing", "uav123_person11", "rendered pursuit-straight seed 901",
-               "rendered pursuit-straight seed 905", "rendered pursuit-occlusion seed 902",
-               "rendered pursuit-outdoor-park seed 903")
+#: (since 2026-12-24 every shared sequence: ``motion_rate`` and ``psr_train`` were chosen on all
+#: six, from three start frames each, ``--starts 0,0.33,0.66``)
+CALIBRATION = ("otb_Crossing", "uav123_person11", "dtb70_Surfing06", "otb_Subway_first150",
+               "uav123_group1_1_first150", "uav123_wakeboard3_first150",
+               "rendered pursuit-straight seed 901", "rendered pursuit-straight seed 905",
+               "rendered pursuit-occlusion seed 902", "rendered pursuit-outdoor-park seed 903")
 #: report labels
 LABELS = {**TRACKER_LABELS, "camshift": "CAMSHIFT + redetection (ours, 3.2.2)",
           "camshift-tutorial": "OpenCV CamShift (tutorial loop)"}
@@ -125,7 +128,29 @@ def make(name: str):
 
 
 def bench_sequence(frames: list[np.ndarray], truth: list[BoundingBox | None],
-                   names: list[str]) -> dict:
+                   names: list[str], starts: tuple[float, ...] = (0.0,)) -> dict:
+    """Every tracker over the frames from each start (a fraction of the length), averaged.
+
+    One start at 0 is OTB's one-pass evaluation; several are its temporal robustness
+    evaluation (TRE): the trackers start again from the true box at each start frame (the next
+    frame with a truth box) and the scores and times are averaged over the starts.
+    """
+    runs = []
+    for f in starts:
+        i = int(f * len(frames))
+        while i < len(frames) - 1 and (truth[i] is None or truth[i].area <= 0):
+            i += 1
+        runs.append(_bench_run(frames[i:], truth[i:], names))
+    if len(runs) == 1:
+        return runs[0]
+    out = {**runs[0], "frames": len(frames), "starts": list(starts)}
+    for n in names:
+        out[n] = {k: round(float(np.mean([r[n][k] for r in runs])), 4) for k in runs[0][n]}
+    return out
+
+
+def _bench_run(frames: list[np.ndarray], truth: list[BoundingBox | None],
+               names: list[str]) -> dict:
     """Every tracker over the frames, updated in turn per frame."""
     start = truth[0]
     assert start is not None
@@ -160,7 +185,9 @@ def table(res: dict, names: list[str]) -> str:
     seqs = {k: v for k, v in res["sequences"].items() if "skipped" not in v}
     head = "| sequence | " + " | ".join(LABELS.get(n, n) for n in names) + " |"
     lines = [f"Trackers on the same frames ({res['machine']}, OpenCV {res['opencv']}); each cell "
-             "success AUC / precision @ 20 px / ms per frame (median, warm).", "", head,
+             "success AUC / precision @ 20 px / ms per frame (median, warm)"
+             + (f", averaged over starts at {', '.join(map(str, res['starts']))} of each "
+                "sequence (TRE)" if len(res.get("starts", [0])) > 1 else "") + ".", "", head,
              "|---|" + "---|" * len(names)]
     for k, v in seqs.items():
         cells = [f"{v[n]['success_auc']:.3f} / {v[n]['precision_20px']:.3f} / "
@@ -188,15 +215,22 @@ def main() -> None:
                     "pursuit-outdoor-park:903,pursuit-occlusion:906,pursuit-outdoor-park:907,"
                     "pursuit-indoor-room:908",
                     help="rendered flights SCENARIO:SEED,... ('' for none)")
+    ap.add_argument("--starts", default="0", help="comma-separated start points as fractions "
+                    "of each sequence (default 0: OTB's one pass; 0,0.33,0.66: temporal "
+                    "robustness, scores averaged over the starts)")
     ap.add_argument("--trackers", help="comma-separated tracker names (default: every one "
                     "the installed OpenCV offers, and camshift-tutorial)")
     ap.add_argument("--out", help="write the results as JSON here")
     ap.add_argument("--table", help="write the markdown table here")
     args = ap.parse_args()
+    starts = tuple(float(s) for s in args.starts.split(",") if s.strip())
+    if not starts or any(not 0.0 <= s < 1.0 for s in starts):
+        raise SystemExit(f"--starts {args.starts!r}: expected fractions in [0, 1), e.g. 0,0.33")
     names = ([s.strip() for s in args.trackers.split(",") if s.strip()] if args.trackers
              else [*available_trackers(), "camshift-tutorial"])
     res: dict = {"machine": machine(), "machine_info": machine_info(),
                  "opencv": cv2.__version__, "trackers": names, "warm_frames": WARM_FRAMES,
+                 "starts": list(starts),
                  "sequences": {}, "summary": []}
     if args.sequences:
         folders = [args.data / s.strip() for s in args.sequences.split(",") if s.strip()]
@@ -215,7 +249,7 @@ def main() -> None:
             continue
         print(name, flush=True)
         frames, truth = load()
-        res["sequences"][name] = bench_sequence(frames, truth, names)
+        res["sequences"][name] = bench_sequence(frames, truth, names, starts)
     done = [v for v in res["sequences"].values() if "skipped" not in v]
     held = [v for k, v in res["sequences"].items() if "skipped" not in v
             and k not in CALIBRATION]

@@ -16,6 +16,8 @@ surroundings, which is robust to deformation where the template is not:
   never searched on a downscaled frame.
 - **Scale**: the filter is evaluated at ``scales`` (relative window sizes); a scale other than 1
   must beat the others by ``scale_penalty``.
+- **Motion and gated learning** (ours): the window is centred on a constant-velocity
+  prediction, and only confident frames (PSR >= ``psr_train``) train the models.
 - **Loss and redetection**: the peak-to-sidelobe ratio (PSR) of the filter response measures
   confidence. Below ``psr_lost`` for ``lost_frames`` frames the target is reported lost (no
   box) and the models stop learning; while lost, the search window is ``redetect_growth`` times
@@ -58,7 +60,7 @@ __all__ = ["StapleParams", "StapleTracker"]
            scale_rate=UNIT, psr_lost=NON_NEGATIVE, psr_found=NON_NEGATIVE,
            lost_frames=POSITIVE_INT, redetect_growth=Interval(1.0), min_side_px=POSITIVE,
            warmup_frames=POSITIVE_INT, threshold_k=NON_NEGATIVE, threshold_floor=UNIT,
-           threshold_ceiling=UNIT)
+           threshold_ceiling=UNIT, motion_rate=UNIT, psr_train=NON_NEGATIVE)
 class StapleParams:
     """Parameters of :class:`StapleTracker` (Staple's published values where it has them).
 
@@ -67,8 +69,12 @@ class StapleParams:
     ``../shared/data/tracking``, the rendered ``pursuit-straight`` flights at seeds 901 and 905,
     and (for the whole-frame redetection) ``pursuit-occlusion`` 902 and ``pursuit-outdoor-park``
     903; about ten settings tried (``uav123_person11`` swings between 0.24 and 0.56 AUC with
-    small changes, so no setting was chased on it). Every other input is held out
-    (``benchmarks/bench_trackers.py`` marks the calibration rows).
+    small changes, so no setting was chased on it). ``motion_rate`` and ``psr_train`` (added
+    2026-12-24) were chosen on all six shared sequences, scored from three start frames each
+    (OTB's temporal robustness, starts at 0, 1/3 and 2/3 of each sequence; mean AUC 0.530
+    without them, 0.611 with them, 0.54-0.60 at the neighbouring settings tried: rates 0.3,
+    0.7, thresholds 4, 6), so from then on every shared sequence is a calibration input and
+    only sequences outside ``../shared/data`` and fresh rendered flights are held out.
 
     Attributes
     ----------
@@ -103,6 +109,15 @@ class StapleParams:
         Growth of the search window while the target is lost.
     min_side_px : float
         Smallest box side kept by the scale update.
+    motion_rate : float
+        Ours: the search window is centred where the target's smoothed frame velocity puts it
+        (exponential smoothing of the per-frame displacement at this rate; 0 searches around
+        the last position, as Staple does). The cosine window then favours the predicted
+        position, so a passer-by walking the other way no longer pulls the peak along.
+    psr_train : float
+        Ours: the filter and the colour model learn only from frames whose PSR reaches this
+        (0: every tracked frame, as Staple does), so that a partly hidden target does not
+        teach them the occluder.
     warmup_frames, threshold_k, threshold_floor, threshold_ceiling
         The chapter's loss cue (3.2.2) on top: the Bhattacharyya distance of the box's
         hue-saturation histogram to the first frame's; a frame is weak when it exceeds
@@ -132,6 +147,8 @@ class StapleParams:
     threshold_k: float = 3.0
     threshold_floor: float = 0.5
     threshold_ceiling: float = 0.7
+    motion_rate: float = 0.5
+    psr_train: float = 5.0
 
 
 def _cosine_window(h: int, w: int) -> NDArray[np.float32]:
@@ -315,6 +332,7 @@ class StapleTracker:
         self.weak = 0
         self.lost = False
         self.psr = float("inf")
+        self.vx = self.vy = 0.0
         self._started = True
 
     def update(self, rgb: NDArray[np.uint8]) -> TrackerUpdate:
@@ -324,17 +342,28 @@ class StapleTracker:
         p = self.params
         hgt, wid = rgb.shape[:2]
         growth = p.redetect_growth if self.lost else 1.0
+        px, py = self.cx, self.cy
+        if not self.lost:
+            px = float(np.clip(px + self.vx, 0, wid))
+            py = float(np.clip(py + self.vy, 0, hgt))
         best = None
         for s in p.scales if not self.lost else (1.0,):
             sw, sh = self._window_size(growth * s)
-            patch = self._patch(rgb, self.cx, self.cy, sw, sh)
+            patch = self._patch(rgb, px, py, sw, sh)
             r = self._merged_response(patch)
             score = float(r.max()) * (1.0 if s == 1.0 else p.scale_penalty)
             if best is None or score > best[0]:
                 best = (score, s, r, sw, sh, self._centre)
         assert best is not None
         _, s, r, sw, sh, centre = best
+        ox, oy = self.cx, self.cy
         self.cx, self.cy, self.psr = self._peak(r, centre, sw, sh, wid, hgt)
+        if self.lost:
+            self.vx = self.vy = 0.0
+        elif self.psr >= p.psr_lost:
+            a = p.motion_rate
+            self.vx = (1 - a) * self.vx + a * (self.cx - ox)
+            self.vy = (1 - a) * self.vy + a * (self.cy - oy)
         if self.lost:  # follow the best peak, report a box once it is strong again
             if self.psr >= p.psr_found and not self._colour_lost(rgb):
                 self.lost, self.weak = False, 0
@@ -350,8 +379,9 @@ class StapleTracker:
         if self.weak >= p.lost_frames:
             self.lost = True
             return TrackerUpdate(None, None)
-        sw, sh = self._window_size()
-        self._train(self._patch(rgb, self.cx, self.cy, sw, sh), p.filter_rate)
+        if self.psr >= p.psr_train:
+            sw, sh = self._window_size()
+            self._train(self._patch(rgb, self.cx, self.cy, sw, sh), p.filter_rate)
         conf = float(min(1.0, self.psr / (2 * p.psr_found)))
         return TrackerUpdate(self._box(), conf)
 

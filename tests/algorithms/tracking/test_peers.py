@@ -95,3 +95,53 @@ def test_staple_reports_the_target_lost_while_it_is_gone_and_finds_it_again():
     assert all(b is not None and b.iou(truth[k]) > 0.7 for k, b in
                enumerate(boxes[36:], start=37))
 
+
+
+def _fast_walk(speed_px: float):
+    """A person accelerating to ``speed_px`` per frame (more than the box's width) on grass."""
+    rng = np.random.default_rng(3)
+    x, frames, truth = 20.0, [], []
+    for k in range(40):
+        img = np.clip(np.array((60, 120, 50)) + rng.integers(-12, 13, (200, 1400, 3)), 0,
+                      255).astype(np.uint8)
+        truth.append(person(img, int(x), 60))
+        frames.append(img)
+        x += min(2.0 * k, speed_px)
+    return frames, truth
+
+
+def test_staple_motion_prediction_keeps_a_fast_target_centred():
+    """The constant-velocity window (``motion_rate``) holds a target that moves 35 px per
+    frame (its box is 30 px wide) tightly; searching around the last position, as Staple does,
+    lags behind and slips."""
+    from algorithms.tracking.staple import StapleParams, StapleTracker
+
+    frames, truth = _fast_walk(35.0)
+
+    def last_ious(params):
+        t = StapleTracker(params)
+        t.init(frames[0], truth[0])
+        boxes = [t.update(f).box for f in frames[1:]]
+        return [b.iou(g) if b is not None else 0.0 for b, g in zip(boxes[-8:], truth[-8:])]
+
+    assert min(last_ious(StapleParams())) > 0.85
+    assert np.mean(last_ious(StapleParams(motion_rate=0.0))) < 0.6
+
+
+def test_staple_learns_only_from_confident_frames():
+    """``psr_train``: a frame whose peak is weak (the target covered by clutter) leaves the
+    filter and the colour model as they were; a clean frame updates them."""
+    from algorithms.tracking.staple import StapleTracker
+
+    frames, truth = _walk(3)
+    t = StapleTracker()
+    t.init(frames[0], truth[0])
+    num, fg = t.num.copy(), t.fg.copy()
+    covered = frames[1].copy()
+    rng = np.random.default_rng(4)
+    covered[:] = rng.integers(0, 256, covered.shape)  # the whole search window cluttered
+    t.update(covered)
+    assert t.psr < t.params.psr_train
+    assert np.array_equal(t.num, num) and np.array_equal(t.fg, fg)
+    t.update(frames[2])
+    assert t.psr >= t.params.psr_train and not np.array_equal(t.num, num)
