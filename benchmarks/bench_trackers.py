@@ -180,6 +180,37 @@ def _bench_run(frames: list[np.ndarray], truth: list[BoundingBox | None],
     return out
 
 
+def rankings(res: dict, names: list[str]) -> dict:
+    """Does a simulated set rank the trackers as the real sequences do?
+
+    For each rendered scenario (its flights pooled) and for the real sequences, the trackers'
+    mean success AUC; Spearman's rank correlation between each scenario's means and the real
+    ones (1: the same order; issue 23 asks the hard scenarios to reproduce the real ranking).
+    """
+    from scipy.stats import spearmanr
+
+    groups: dict[str, list[dict]] = {}
+    for k, v in res["sequences"].items():
+        if "skipped" in v:
+            continue
+        key = k.split(" seed ")[0].removeprefix("rendered ") if k.startswith("rendered ") \
+            else "real"
+        groups.setdefault(key, []).append(v)
+    if "real" not in groups or len(names) < 3:
+        return {}
+    means = {g: [float(np.mean([v[n]["success_auc"] for v in rows])) for n in names]
+             for g, rows in groups.items()}
+    out = {}
+    for g, m in means.items():
+        if g == "real":
+            continue
+        rho = float(spearmanr(m, means["real"]).statistic)
+        out[g] = {"spearman_rho": round(rho, 3), "flights": len(groups[g]),
+                  "mean_auc": dict(zip(names, (round(x, 4) for x in m))),
+                  "real_mean_auc": dict(zip(names, (round(x, 4) for x in means["real"])))}
+    return out
+
+
 def table(res: dict, names: list[str]) -> str:
     """The markdown table: AUC / precision@20 / ms per frame, a row per sequence, the means."""
     seqs = {k: v for k, v in res["sequences"].items() if "skipped" not in v}
@@ -201,6 +232,12 @@ def table(res: dict, names: list[str]) -> str:
             lines.append(f"| **{label}** | " + " | ".join(
                 f"**{m[n]['success_auc']:.3f}** / {m[n]['precision_20px']:.3f} / "
                 f"{m[n]['ms_per_frame']:.1f}" for n in names) + " |")
+    for g, r in res.get("ranking", {}).items():
+        order = sorted(r["mean_auc"], key=lambda n: -r["mean_auc"][n])
+        real = sorted(r["real_mean_auc"], key=lambda n: -r["real_mean_auc"][n])
+        lines += ["", f"Ranking on rendered {g} ({r['flights']} flights) against the real "
+                  f"sequences: Spearman rho {r['spearman_rho']:.2f} (simulated "
+                  f"{' > '.join(order)}; real {' > '.join(real)})."]
     return "\n".join(lines) + "\n"
 
 
@@ -273,6 +310,7 @@ def main() -> None:
                           f"{peer['success_auc']:.3f}"),
                 input=f"{len(done)} sequences (s per frame, median warm)",
                 resolution="native", note="init on the true first box"))
+    res["ranking"] = rankings(res, names)
     text = table(res, names)
     print(text)
     if args.table:

@@ -83,8 +83,8 @@ def refit_tracker(flights: dict, joint: object, sensor: object, base: dict, seed
 def _method_rmse(args: tuple) -> float:
     key, method, params = args
     f = _FLIGHTS[key]
-    run = replay(f["navdata"], f["frames"], mount_for(f["intrinsics"], f["camera_pos_m"]),
-                 params, params, (method,))
+    mount = mount_for(f["intrinsics"], f["camera_pos_m"], f["camera_pitch_rad"])
+    run = replay(f["navdata"], f["frames"], mount, params, params, (method,))
     return rmse(run.estimates[method], f["truth"], run.measured)
 
 

@@ -55,7 +55,8 @@ class ArDroneEffects:
            tau_tilt_s=POSITIVE, tau_yaw_rate_s=POSITIVE, tau_vz_s=POSITIVE,
            drag_per_s=NON_NEGATIVE, rate_gain_per_s=POSITIVE,
            hover_velocity_gain_rad_per_mps=NON_NEGATIVE,
-           max_tilt_rad=Interval(0.0, 1.5, low_open=True), hull_half_size_m=POSITIVE)
+           max_tilt_rad=Interval(0.0, 1.5, low_open=True), hull_half_size_m=POSITIVE,
+           camera_pitch_rad=Interval(-0.5, 1.5))
 class ArDroneParams:
     """Vehicle and firmware parameters.
 
@@ -83,6 +84,10 @@ class ArDroneParams:
         Half extents of the hull (57 cm across with the indoor hull).
     camera_pos_m : (float, float, float)
         Front camera position in the body frame (tum_simulator: 0.21, 0, 0.01).
+    camera_pitch_rad : float
+        Front camera tilted down from the body's x axis (0: the AR.Drone's forward camera; a
+        gimballed camera looking down at the ground from 10-40 m, as in UAV123, is tilted
+        30-60 deg). Not an AR.Drone setting: the aerial scenarios' camera.
     physics_hz : float
         MuJoCo step rate; the control (and navdata) rate divides it.
     control_hz : float
@@ -102,6 +107,7 @@ class ArDroneParams:
     max_tilt_rad: float = math.radians(30.0)
     hull_half_size_m: tuple[float, float, float] = (0.26, 0.26, 0.05)
     camera_pos_m: tuple[float, float, float] = (0.21, 0.0, 0.01)
+    camera_pitch_rad: float = 0.0
     physics_hz: float = 200.0
     control_hz: float = 200.0
     effects: ArDroneEffects = field(default_factory=ArDroneEffects)
@@ -207,9 +213,11 @@ def add_ardrone(b: SceneBuilder, params: ArDroneParams, *, name: str = "ardrone"
                size=[hx, hy, hz], mass=1e-3, rgba=[1, 1, 1, 0], group=3)
     body.add_site(name=f"{name}_com", pos=[0, 0, 0], size=[0.005])
     body.add_site(name=f"{name}_imu", pos=[0, 0, 0], size=[0.005])
-    # MuJoCo cameras look along -z with y up: image x = -body y, image y (up) = body z
+    # MuJoCo cameras look along -z with y up: image x = -body y, image y (up) = body z, the
+    # up axis tilted toward body x by the camera's pitch (the view then looks down)
     cx, cy, cz = params.camera_pos_m
-    body.add_camera(name=f"{name}_front", pos=[cx, cy, cz], xyaxes=[0, -1, 0, 0, 0, 1],
+    sp, cp = math.sin(params.camera_pitch_rad), math.cos(params.camera_pitch_rad)
+    body.add_camera(name=f"{name}_front", pos=[cx, cy, cz], xyaxes=[0, -1, 0, sp, 0, cp],
                     fovy=45.0)
     for i, (gear, lo, hi) in enumerate((
             ([0, 0, 1, 0, 0, 0], 0.0, 2.5 * m * 9.81),

@@ -9,6 +9,13 @@ Scenes: ``park`` (grass, trees, benches, paths and blob shadows), ``room`` (a la
 with furniture and pillars) and ``corridor`` (a long hall with doors and columns). Occluders are
 placed along the target's path on the side the follower flies, so that the target is hidden for
 seconds at a time.
+
+What real drone footage adds (issue 23: UAV123, DTB70), each a setting that is off by default:
+a grey ``paving`` ground for the park, ``companions`` walking beside the target in look-alike
+clothes, the camera tilted down from altitude (:attr:`sim.ardrone.ArDroneParams.camera_pitch_rad`),
+gimbal shake (``camera_shake_rad``: the camera itself turns, so the truth boxes move with the
+image), motion blur along a random direction (``motion_blur_px``) and JPEG compression at a
+given quality (``jpeg_quality``).
 """
 
 from __future__ import annotations
@@ -22,7 +29,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, validated
+from algorithms.checks import NON_NEGATIVE, NON_NEGATIVE_INT, POSITIVE, Interval, validated
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample, Pose
 from sim import textures
 from sim.ardrone import (
@@ -55,7 +62,7 @@ from sim.sensors import (
 )
 
 __all__ = ["FrameTruth", "PathParams", "PursuitFrame", "PursuitWorld", "PursuitWorldParams",
-           "SceneKind", "TruthSource", "WindParams", "build_pursuit_world"]
+           "GroundKind", "SceneKind", "TruthSource", "WindParams", "build_pursuit_world"]
 
 
 class SceneKind(enum.StrEnum):
@@ -71,6 +78,13 @@ class TruthSource(enum.StrEnum):
 
     LABELS = "labels"      # a second render pass of the target alone: exact visible pixels
     GEOMETRY = "geometry"  # the projected bounding cylinder and 12 occlusion rays: no 2nd pass
+
+
+class GroundKind(enum.StrEnum):
+    """The park's ground."""
+
+    GRASS = "grass"    # a lawn with a gravel footpath under the walk
+    PAVING = "paving"  # grey concrete slabs everywhere (a plaza), no footpath
 
 
 #: Visibility rays: (across, across, height) fractions of the target's width and height.
@@ -89,9 +103,14 @@ TARGET_GROUP = 2
 @dataclass(frozen=True, kw_only=True)
 @validated(length_m=POSITIVE, speed_mps=POSITIVE, zigzag_amplitude_m=NON_NEGATIVE,
            zigzag_period_m=POSITIVE, area_half_size_m=POSITIVE,
-           stop_every_m=NON_NEGATIVE, stop_s=NON_NEGATIVE)
+           stop_every_m=NON_NEGATIVE, stop_s=NON_NEGATIVE, start_pause_s=NON_NEGATIVE)
 class PathParams:
-    """The target's walk (see :func:`sim.human.make_path`)."""
+    """The target's walk (see :func:`sim.human.make_path`).
+
+    ``start_pause_s``: the person stands this long before walking off, so that the drone is
+    in steady flight when the walk begins (the aerial views: a drone starting from rest at 20 m
+    pitches the view 80 px in the first frames).
+    """
 
     kind: PathKind = PathKind.STRAIGHT
     length_m: float = 40.0
@@ -101,6 +120,7 @@ class PathParams:
     area_half_size_m: float = 6.0
     stop_every_m: float = 6.0
     stop_s: float = 2.0
+    start_pause_s: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -132,7 +152,10 @@ class WindParams:
 @validated(start_distance_m=POSITIVE, start_altitude_m=POSITIVE,
            occluders=NON_NEGATIVE_INT, occluder_spacing_m=POSITIVE,
            bystanders=NON_NEGATIVE_INT, camera_blur_sigma_px=NON_NEGATIVE,
-           camera_noise_sigma=NON_NEGATIVE, light_scale=NON_NEGATIVE, camera_gain=POSITIVE)
+           camera_noise_sigma=NON_NEGATIVE, light_scale=NON_NEGATIVE, camera_gain=POSITIVE,
+           companions=NON_NEGATIVE_INT, companion_offset_m=POSITIVE,
+           camera_shake_rad=NON_NEGATIVE, camera_shake_tau_s=POSITIVE,
+           motion_blur_px=NON_NEGATIVE, jpeg_quality=Interval(0, 100, integer=True))
 class PursuitWorldParams:
     """Everything that defines one pursuit world.
 
@@ -152,6 +175,14 @@ class PursuitWorldParams:
         Other people walking random paths, dressed like the target when
         ``bystanders_similar`` is true.
     bystanders_similar : bool
+    companions : int
+        People walking the target's own path beside it (alternately left and right,
+        ``companion_offset_m`` apart, each a little faster or slower, so they drift past it),
+        dressed like the target with slightly different colours: UAV123's ``group``
+        sequences.
+    companion_offset_m : float
+    ground : GroundKind
+        The park's ground (``grass`` or ``paving``; indoor scenes ignore it).
     drone : ArDroneParams
     person : PersonParams
     camera : CameraPreset
@@ -171,6 +202,22 @@ class PursuitWorldParams:
         Multiplies every light's diffuse colour and the headlight (domain randomisation).
     camera_gain : float
         Exposure gain applied to the rendered image before blur and noise (1: none).
+    camera_gimbal : bool
+        The camera is held level by a gimbal: it turns with the drone's yaw only, not its roll
+        and pitch (aerial footage is shot so; the AR.Drone's camera is fixed to the body, and
+        chapter 3's filters model that fixed mount, so the pursuit runner reports no
+        localization for a gimballed flight).
+    camera_shake_rad : float
+        Gimbal shake: standard deviation of the camera's jitter about its pitch and yaw axes, a
+        Gauss-Markov process of correlation time ``camera_shake_tau_s`` (0: none). The camera
+        turns in the simulation, so the truth boxes are those of the shaken view.
+    camera_shake_tau_s : float
+    motion_blur_px : float
+        Mean length of a linear motion-blur kernel, drawn per frame (exponential length,
+        uniform direction; 0: none).
+    jpeg_quality : int
+        Each frame JPEG-encoded and decoded at this quality (0: not compressed), for the block
+        artefacts of a compressed video link.
     """
 
     scene: SceneKind = SceneKind.PARK
@@ -182,6 +229,9 @@ class PursuitWorldParams:
     occluder_spacing_m: float = 7.0
     bystanders: int = 0
     bystanders_similar: bool = True
+    companions: int = 0
+    companion_offset_m: float = 1.2
+    ground: GroundKind = GroundKind.GRASS
     drone: ArDroneParams = field(default_factory=ArDroneParams)
     person: PersonParams = field(default_factory=PersonParams)
     camera: CameraPreset = SIM_CAMERA
@@ -194,6 +244,11 @@ class PursuitWorldParams:
     wind: WindParams = field(default_factory=WindParams)
     light_scale: float = 1.0
     camera_gain: float = 1.0
+    camera_gimbal: bool = False
+    camera_shake_rad: float = 0.0
+    camera_shake_tau_s: float = 0.2
+    motion_blur_px: float = 0.0
+    jpeg_quality: int = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -316,16 +371,21 @@ def _bench(b: SceneBuilder, k: int, x: float, y: float, yaw: float) -> None:
     _blob_shadow(b, f"bench{k}_shadow", x + 0.3, y - 0.3, 0.9, 0.35)
 
 
-def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath, clear: NDArray) -> None:
-    b.add_image_material("grass", textures.grass(rng), repeat=(60, 60))
+def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath, clear: NDArray,
+          ground: GroundKind = GroundKind.GRASS) -> None:
+    paved = ground == GroundKind.PAVING
+    if paved:  # 1.5 m slabs (a 6 x 6 texture tile of 9 m repeated)
+        b.add_image_material("paving", textures.paving(rng), repeat=(18, 18))
+    else:
+        b.add_image_material("grass", textures.grass(rng), repeat=(60, 60))
     b.add_geom(b.world, name="ground", label="ground", type=mujoco.mjtGeom.mjGEOM_PLANE,
-               size=[80, 80, 0.1], material="grass")
+               size=[80, 80, 0.1], material="paving" if paved else "grass")
     b.spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
                        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT, rgb1=[0.6, 0.75, 0.95],
                        rgb2=[0.2, 0.35, 0.6], width=64, height=64)
-    # a gravel footpath under the walk, trees and benches beside it
+    # a gravel footpath under the walk (none on a plaza), trees and benches beside it
     w = path.waypoints_m
-    for i in range(len(w) - 1):
+    for i in range(0 if paved else len(w) - 1):
         d = w[i + 1] - w[i]
         length = float(np.linalg.norm(d))
         if length < 1e-6:
@@ -496,6 +556,9 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
                      zigzag_amplitude_m=pp.zigzag_amplitude_m,
                      zigzag_period_m=pp.zigzag_period_m, area_half_size_m=pp.area_half_size_m,
                      stop_every_m=pp.stop_every_m, stop_s=pp.stop_s)
+    if pp.start_pause_s > 0:
+        path = WalkPath(path.waypoints_m, path.speeds_mps,
+                        path.pauses_s + np.r_[pp.start_pause_s, np.zeros(len(path.pauses_s) - 1)])
     warp = DistortionWarp(params.camera)
     size = (max(warp.source_width, 640), max(warp.source_height, 480))
     b = SceneBuilder(f"pursuit_{params.scene}", labels=LABELS,
@@ -513,8 +576,10 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
     start = path.waypoints_m[0] - params.start_distance_m * d0 / np.linalg.norm(d0)
     # trees and furniture keep clear of the walk and of the drone's start behind it
     clear = np.vstack([start, path.waypoints_m])
-    {"park": _park, "room": _room, "corridor": _corridor}[params.scene](b, scene_rng, path,
-                                                                        clear)
+    if params.scene == "park":
+        _park(b, scene_rng, path, clear, params.ground)
+    else:
+        {"room": _room, "corridor": _corridor}[params.scene](b, scene_rng, path, clear)
     if params.scene == "park":
         b.world.add_light(name="sun", pos=[0, 0, 30], dir=[-0.35, 0.3, -1.0],
                           type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
@@ -541,6 +606,21 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
         add_person(b, person, name=f"bystander{k}", label="bystander", group=1,
                    pos=[float(start_b[0]), float(start_b[1]), 0.0])
         walkers_spec.append((f"bystander{k}", bpath, person))
+    for k in range(params.companions):
+        side = 1.0 if k % 2 == 0 else -1.0
+        offset = side * params.companion_offset_m * (1 + k // 2)
+        shirt = tuple(np.clip(np.array(params.person.clothing.shirt)
+                              + crowd_rng.uniform(-0.08, 0.08, 3), 0, 1))
+        trousers = tuple(np.clip(np.array(params.person.clothing.trousers)
+                                 + crowd_rng.uniform(-0.08, 0.08, 3), 0, 1))
+        person = PersonParams(height_m=float(crowd_rng.uniform(1.6, 1.9)),
+                              clothing=Clothing(shirt=shirt,  # type: ignore[arg-type]
+                                                trousers=trousers))  # type: ignore[arg-type]
+        cpath = _beside(path, offset, float(crowd_rng.uniform(0.9, 1.1)))
+        start_c = cpath.waypoints_m[0]
+        add_person(b, person, name=f"companion{k}", label="bystander", group=1,
+                   pos=[float(start_c[0]), float(start_c[1]), 0.0])
+        walkers_spec.append((f"companion{k}", cpath, person))
     chase = b.add_body(b.world, name="chase_rig", mocap=True, pos=[0, 0, 3])
     chase.add_camera(name="chase", fovy=55.0)
     scene = b.compile()
@@ -549,12 +629,27 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
         scene.model.vis.headlight.ambient[:] *= params.light_scale
         scene.model.vis.headlight.diffuse[:] *= params.light_scale
     wind_ss = cam_ss.spawn(1)[0]
+    effects_ss = cam_ss.spawn(1)[0]  # after the wind's: the earlier streams stay as they were
     return PursuitWorld(scene, params, path, walkers_spec, warp,
                         NavdataSensor(params.navdata, params.drone.control_hz,
                                       np.random.default_rng(nav_ss)),
                         BoxSensor(params.box, np.random.default_rng(box_ss)),
                         np.random.default_rng(cam_ss), render=render,
-                        wind_rng=np.random.default_rng(wind_ss))
+                        wind_rng=np.random.default_rng(wind_ss),
+                        effects_rng=np.random.default_rng(effects_ss))
+
+
+def _beside(path: WalkPath, offset_m: float, speed_factor: float) -> WalkPath:
+    """The walk moved ``offset_m`` to its left (negative: right), speeds scaled."""
+    w = path.waypoints_m
+    d = np.diff(w, axis=0)
+    n = np.stack([-d[:, 1], d[:, 0]], axis=1) / np.maximum(
+        np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+    # each waypoint moves along the mean of its legs' normals (the ends along their one leg)
+    normals = np.vstack([n[:1], (n[:-1] + n[1:]) / 2, n[-1:]])
+    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-9)
+    speeds = np.clip(path.speeds_mps * speed_factor, 0.05, 2.5)
+    return WalkPath(w + offset_m * normals, speeds, path.pauses_s)
 
 
 # --------------------------------------------------------------------------------------------
@@ -568,7 +663,8 @@ class PursuitWorld:
     def __init__(self, scene: Scene, params: PursuitWorldParams, path: WalkPath,
                  bystanders: list[tuple[str, WalkPath, PersonParams]], warp: DistortionWarp,
                  navdata: NavdataSensor, box_sensor: BoxSensor, camera_rng: np.random.Generator,
-                 *, render: bool, wind_rng: np.random.Generator | None = None) -> None:
+                 *, render: bool, wind_rng: np.random.Generator | None = None,
+                 effects_rng: np.random.Generator | None = None) -> None:
         self.scene, self.params, self.path = scene, params, path
         self.firmware = ArDroneFirmware(scene, params.drone)
         self.target = Walker(scene, "target", path, params.person)
@@ -602,6 +698,9 @@ class PursuitWorld:
             self._renderer = Renderer(scene, warp.source_width, warp.source_height,
                                       RenderOptions(shadows=params.shadows))
         self._wind_rng = wind_rng or np.random.default_rng(0)
+        self._effects_rng = effects_rng or np.random.default_rng(1)
+        self._cam_quat0 = m.cam_quat[self._cam_id].copy()
+        self._shake = np.zeros(2)  # camera pitch, yaw jitter (rad)
         self._gust = [0.0, 0.0]
         self._set_wind()
         self._update_people()
@@ -782,6 +881,8 @@ class PursuitWorld:
             sensed = self.box_sensor.measure(tr.box, tr.visible_fraction, k.width, k.height)
             return PursuitFrame(idx, self.time_s, None, sensed, tr)
         assert self._renderer is not None
+        if self.params.camera_shake_rad > 0 or self.params.camera_gimbal:
+            self._point_camera()
         if self.params.truth_source == TruthSource.GEOMETRY and not with_labels:
             rgb = self._camera_effects(self.warp.rgb(self._renderer.render_rgb("ardrone_front")))
             return PursuitFrame(idx, self.time_s, rgb, None, self.truth())
@@ -802,17 +903,60 @@ class PursuitWorld:
         tr = self.truth(vis, full)
         return PursuitFrame(idx, self.time_s, rgb, None, tr, labels)
 
+    def _point_camera(self) -> None:
+        """Orient the camera for this frame: level it (gimbal), then the next shake sample.
+
+        Shake is a jitter about the image's x (pitch) and y (yaw) axes; the gimbal replaces
+        the body's roll and pitch by none, keeping its yaw: camera-in-body =
+        body^-1 * yaw(body) * mount.
+        """
+        p = self.params
+        mount = self._cam_quat0
+        m, d = self.scene.model, self.scene.data
+        if p.camera_gimbal:
+            body = d.xquat[self.firmware.body_id]
+            w, x, y, z = (float(v) for v in body)
+            yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+            level, inv, tmp = np.zeros(4), np.zeros(4), np.zeros(4)
+            mujoco.mju_axisAngle2Quat(level, np.array([0.0, 0.0, 1.0]), yaw)
+            mujoco.mju_negQuat(inv, body)
+            mujoco.mju_mulQuat(tmp, inv, level)
+            mount = np.zeros(4)
+            mujoco.mju_mulQuat(mount, tmp, self._cam_quat0)
+        if p.camera_shake_rad > 0:
+            a = math.exp(-1.0 / (p.camera.fps * p.camera_shake_tau_s))
+            self._shake = a * self._shake + p.camera_shake_rad * math.sqrt(1 - a * a) * \
+                self._effects_rng.standard_normal(2)
+            qp, qy, q = np.zeros(4), np.zeros(4), np.zeros(4)
+            mujoco.mju_axisAngle2Quat(qp, np.array([1.0, 0.0, 0.0]), float(self._shake[0]))
+            mujoco.mju_axisAngle2Quat(qy, np.array([0.0, 1.0, 0.0]), float(self._shake[1]))
+            mujoco.mju_mulQuat(q, qp, qy)
+            shaken = np.zeros(4)
+            mujoco.mju_mulQuat(shaken, mount, q)
+            mount = shaken
+        m.cam_quat[self._cam_id] = mount
+        mujoco.mj_camlight(m, d)
+
     def _camera_effects(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
-        g = self.params.camera_gain
+        p = self.params
+        g = p.camera_gain
         if g != 1.0:
             rgb = cv2.convertScaleAbs(rgb, alpha=g)
-        s = self.params.camera_blur_sigma_px
+        s = p.camera_blur_sigma_px
         if s > 0:
             rgb = cv2.GaussianBlur(rgb, (0, 0), s)
+        if p.motion_blur_px > 0:
+            rgb = _motion_blur(rgb, float(self._effects_rng.exponential(p.motion_blur_px)),
+                               float(self._effects_rng.uniform(0, math.pi)))
         if self._noise_bank:
             n = self._noise_bank[int(self._noise_pick.integers(len(self._noise_bank)))]
             rgb = np.clip(rgb.astype(np.int16) + n, 0, 255).astype(np.uint8)
-        return rgb
+        if p.jpeg_quality > 0:
+            ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
+                                   [cv2.IMWRITE_JPEG_QUALITY, p.jpeg_quality])
+            assert ok
+            rgb = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        return np.asarray(rgb, np.uint8)
 
     def chase_view(self, width: int = 480, height: int = 360) -> NDArray[np.uint8]:
         """A third-person view from behind and above the drone."""
@@ -838,6 +982,20 @@ class PursuitWorld:
             if r is not None:
                 r.close()
         self._renderer = self._chase = None
+
+
+def _motion_blur(rgb: NDArray[np.uint8], length_px: float, angle_rad: float
+                 ) -> NDArray[np.uint8]:
+    """A linear motion blur ``length_px`` long at ``angle_rad`` (none under one pixel)."""
+    if length_px < 1.0:
+        return rgb
+    k = int(math.ceil(length_px)) | 1
+    kernel = np.zeros((k, k), np.float32)
+    c, dx, dy = k // 2, 0.5 * length_px * math.cos(angle_rad), 0.5 * length_px * math.sin(angle_rad)
+    cv2.line(kernel, (int(round(c - dx)), int(round(c - dy))),
+             (int(round(c + dx)), int(round(c + dy))), 1.0, 1, cv2.LINE_AA)
+    kernel /= float(kernel.sum())
+    return np.asarray(cv2.filter2D(rgb, -1, kernel, borderType=cv2.BORDER_REFLECT), np.uint8)
 
 
 def _mask_box(mask: NDArray[np.bool_]) -> BoundingBox | None:

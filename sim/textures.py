@@ -177,6 +177,28 @@ def tiles(rng: np.random.Generator, size: int = 256, n: int = 4,
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
+def paving(rng: np.random.Generator, size: int = 256, n: int = 6) -> NDArray:
+    """Grey concrete slabs with dark joints and stains (UAV123's low-contrast paving).
+
+    ``n`` by ``n`` slabs, each a little lighter or darker than the next.
+
+    Returns
+    -------
+    (size, size, 3) uint8 ndarray
+    """
+    img = noise_texture(rng, size, (0.55, 0.55, 0.53), 0.12, (8, 32, 128)).astype(np.float32)
+    w = size // n
+    for i in range(n):
+        for j in range(n):
+            img[i * w:(i + 1) * w, j * w:(j + 1) * w] *= rng.uniform(0.88, 1.1)
+    stains = noise_texture(rng, size, (1.0, 1.0, 1.0), 0.5, (4, 12)).astype(np.float32) / 255
+    img *= np.clip(stains, 0.75, 1.0)
+    for i in range(n):
+        img[i * w: i * w + 2] *= 0.65
+        img[:, i * w: i * w + 2] *= 0.65
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
 # --------------------------------------------------------------------------------------------
 # pineapple plants and fields
 # --------------------------------------------------------------------------------------------

@@ -179,9 +179,13 @@ class CameraMount:
     @classmethod
     def front(cls, fx: float, fy: float, cx: float, cy: float,
               position_m: tuple[float, float, float] = (0.21, 0.0, 0.01), width: int = 0,
-              height: int = 0) -> CameraMount:
-        """A forward-looking camera: optical axis along robot x, image x along robot -y."""
-        r = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+              height: int = 0, pitch_rad: float = 0.0) -> CameraMount:
+        """A forward-looking camera: optical axis along robot x, image x along robot -y.
+
+        ``pitch_rad`` tilts the optical axis down from robot x (image x stays along -y).
+        """
+        sp, cp = np.sin(pitch_rad), np.cos(pitch_rad)
+        r = np.array([[0.0, -sp, cp], [-1.0, 0.0, 0.0], [0.0, -cp, -sp]])
         return cls(Pose(r, np.asarray(position_m, dtype=np.float64)), fx, fy, cx, cy, width,
                    height)
 

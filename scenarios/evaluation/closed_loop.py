@@ -65,6 +65,8 @@ class PerceptionPursuer:
     latency_s : float
         From a frame to its command reaching the firmware.
     camera_position_m : (float, float, float)
+    camera_pitch_rad : float
+        The camera's mount (:class:`sim.ardrone.ArDroneParams`).
     """
 
     controller: PursuitControllerParams
@@ -73,10 +75,12 @@ class PerceptionPursuer:
     tracked: TrackedFlight | None = None
     latency_s: float = 0.1
     camera_position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)
+    camera_pitch_rad: float = 0.0
     frames: list[FrameControl] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.filter = make_joint_filter(mount_for(self.intrinsics, self.camera_position_m),
+        self.filter = make_joint_filter(mount_for(self.intrinsics, self.camera_position_m,
+                                                 self.camera_pitch_rad),
                                         self.ekf)
         self.control = PursuitController(self.controller)
         self._queue: deque[tuple[float, ArDroneCommand]] = deque()

@@ -94,10 +94,14 @@ def save_ekf_params(path: str | Path, joint: JointEkfParams, sensor: JointEkfPar
 
 
 def mount_for(intrinsics: CameraIntrinsics,
-              position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)) -> CameraMount:
-    """The front-camera mount of the AR.Drone for given intrinsics (pinhole part)."""
+              position_m: tuple[float, float, float] = (0.21, 0.0, 0.01),
+              pitch_rad: float = 0.0) -> CameraMount:
+    """The front-camera mount of the AR.Drone for given intrinsics (pinhole part).
+
+    ``pitch_rad``: the camera tilted down (:attr:`sim.ardrone.ArDroneParams.camera_pitch_rad`).
+    """
     return CameraMount.front(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
-                             position_m, intrinsics.width, intrinsics.height)
+                             position_m, intrinsics.width, intrinsics.height, pitch_rad)
 
 
 @dataclass
@@ -167,12 +171,12 @@ def tracker_metrics(flight: TrackedFlight, truth_boxes: Sequence[BoundingBox | N
 def localization(navdata: Sequence[NavdataSample], t_s: Sequence[float],
                  boxes: Sequence[BoundingBox | None], intrinsics: CameraIntrinsics,
                  joint: JointEkfParams, sensor: JointEkfParams,
-                 camera_position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)
-                 ) -> LocalizationRun:
+                 camera_position_m: tuple[float, float, float] = (0.21, 0.0, 0.01),
+                 camera_pitch_rad: float = 0.0) -> LocalizationRun:
     """Replay the three methods; boxes of a distorted camera are undistorted first."""
     pin = [None if b is None else undistort_box(b, intrinsics) for b in boxes]
-    return replay(navdata, list(zip(t_s, pin)), mount_for(intrinsics, camera_position_m),
-                  joint, sensor)
+    return replay(navdata, list(zip(t_s, pin)),
+                  mount_for(intrinsics, camera_position_m, camera_pitch_rad), joint, sensor)
 
 
 def localization_metrics(run: LocalizationRun, truth_robot: np.ndarray) -> dict:

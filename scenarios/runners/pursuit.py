@@ -258,7 +258,9 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     ])
     if "closed_loop" in metrics:
         report += "\n\n" + _closed_loop_report(metrics["closed_loop"], flight)
-    if "localization" in metrics:
+    if "skipped" in metrics.get("localization", {}):
+        report += f"\n\n## Localization\n\nNot computed: {metrics['localization']['skipped']}."
+    elif "localization" in metrics:
         lm = metrics["localization"]["rmse_measured_frames_m"]
         report += "\n\n## Localization (target in the robot frame)\n\n" + "\n".join(
             f"- {m}: RMSE {v:.3f} m" for m, v in lm.items())
@@ -300,7 +302,7 @@ def _closed_loop_pursuer(config: PursuitConfig, flight: FlightConfig,
     return PerceptionPursuer(replace(flight.controller, limits=limits),
                              flight.world.camera.intrinsics, joint,
                              tracked,  # type: ignore[arg-type]
-                             flight.latency_s, drone.camera_pos_m)
+                             flight.latency_s, drone.camera_pos_m, drone.camera_pitch_rad)
 
 
 def _closed_loop_metrics(config: PursuitConfig, flight: FlightConfig, log: object,
@@ -415,11 +417,15 @@ def _evaluate(config: PursuitConfig, params: PursuitWorldParams, log: object, tr
         _write_track_csv(ctx.out_dir / "track.csv", frames, tracked)
     else:
         boxes = [f.sensor_box for f in frames]
+    if params.camera_gimbal:
+        metrics["localization"] = {"skipped": "the camera is gimballed (world.camera_gimbal); "
+                                   "chapter 3's filters model a camera fixed to the body"}
+        return None
     joint, sensor = load_ekf_params(config.ekf_params, "tracker" if tracked is not None
                                     else "sensor")
     run = localization(log.navdata, [f.t_s for f in frames], boxes,  # type: ignore[attr-defined]
                        params.camera.intrinsics, joint, sensor,
-                       params.drone.camera_pos_m)
+                       params.drone.camera_pos_m, params.drone.camera_pitch_rad)
     truth = np.array([f.truth.target_drone_m for f in frames]) if frames else np.zeros((0, 3))
     metrics["localization"] = localization_metrics(run, truth)
     return run

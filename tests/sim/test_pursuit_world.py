@@ -1,3 +1,4 @@
+import cv2
 import numpy as np
 import pytest
 
@@ -134,3 +135,77 @@ def test_light_scale_and_camera_gain_change_the_image():
     base = mean_level()
     assert mean_level(light_scale=0.4) < base - 10
     assert mean_level(camera_gain=1.4) > base + 10
+
+
+def _first_frame(params, seed=4, with_labels=True):
+    w = build_pursuit_world(params, np.random.SeedSequence(seed))
+    try:
+        while not w.step(ArDroneCommand())[1]:
+            pass
+        return w, w.frame(with_labels=with_labels)
+    finally:
+        w.close()
+
+
+def test_aerial_camera_looks_down_at_its_pitch_and_the_mount_agrees():
+    """``camera_pitch_rad`` tilts the simulated camera; the filters' mount (``mount_for``) is
+    the same rotation, and the person seen from 15 m is small and fills its cylinder box."""
+    import math
+
+    from scenarios.evaluation.pursuit import mount_for
+    from sim.ardrone import ArDroneParams
+
+    pitch = 0.61
+    params = PursuitWorldParams(scene="park", ground="paving",
+                                drone=ArDroneParams(camera_pitch_rad=pitch),
+                                start_distance_m=20.0, start_altitude_m=15.0)
+    w, fr = _first_frame(params)
+    cam = w.drone_pose().inverse().compose(fr.truth.world_from_camera)
+    mount = mount_for(params.camera.intrinsics, params.drone.camera_pos_m, pitch)
+    assert np.allclose(cam.rotation, mount.robot_from_camera.rotation, atol=1e-6)
+    optical_axis_world = fr.truth.world_from_camera.rotation[:, 2]
+    assert math.asin(-optical_axis_world[2]) == pytest.approx(pitch, abs=0.02)
+    box, proj = fr.truth.box, w.projected_box()[0]
+    assert 8 <= box.w <= 20 and 25 <= box.h <= 50
+    assert abs(box.h - proj.h) / proj.h < 0.15 and abs(box.center[0] - proj.center[0]) < 3
+    # grey paving: the ground around the person has almost no saturation
+    hsv = cv2.cvtColor(fr.rgb, cv2.COLOR_RGB2HSV)
+    assert np.median(hsv[400:, :, 1]) < 40  # (the grass park's: about 170)
+
+
+def test_companions_walk_beside_the_target_in_look_alike_clothes():
+    params = PursuitWorldParams(scene="park", companions=2, companion_offset_m=1.1,
+                                path=PathParams(kind="straight", length_m=20))
+    w = build_pursuit_world(params, np.random.SeedSequence(5), render=False)
+    names = [b.name for b in w.bystanders]
+    assert names == ["companion0", "companion1"]
+    for t in (0.0, 3.0, 6.0):
+        target, _ = w.path.state_fast(t)
+        gaps = [np.hypot(*np.subtract(b.path.state_fast(t)[0], target)) for b in w.bystanders]
+        assert all(0.9 < g < 2.5 for g in gaps)  # beside it, drifting a little
+    w.close()
+
+
+def test_shake_blur_and_compression_change_the_image_and_the_truth_follows_the_view():
+    """Gimbal shake turns the camera itself: the label box stays on the rendered person (it
+    matches the projection through the shaken camera); blur and JPEG change the pixels only;
+    the same seed gives the same frame."""
+    base = PursuitWorldParams(scene="park", camera_noise_sigma=0.0)
+    _, plain = _first_frame(base)
+    shaken = PursuitWorldParams(scene="park", camera_noise_sigma=0.0, camera_shake_rad=0.02,
+                                camera_shake_tau_s=0.05)
+    w, fr = _first_frame(shaken)
+    _, again = _first_frame(shaken)
+    assert np.array_equal(fr.rgb, again.rgb) and fr.truth.box == again.truth.box
+    assert fr.truth.box != plain.truth.box
+    assert not np.allclose(fr.truth.world_from_camera.rotation,
+                           plain.truth.world_from_camera.rotation, atol=1e-4)
+    proj = w.projected_box(fr.truth.world_from_camera)[0]
+    assert abs(fr.truth.box.center[0] - proj.center[0]) < 4
+    _, degraded = _first_frame(PursuitWorldParams(scene="park", camera_noise_sigma=0.0,
+                                                  motion_blur_px=4.0, jpeg_quality=30))
+    assert degraded.truth.box == plain.truth.box
+    diff = np.abs(degraded.rgb.astype(int) - plain.rgb.astype(int))
+    assert diff.mean() > 1.0
+    # blurred: fewer fine edges
+    assert cv2.Laplacian(degraded.rgb, 3).var() < cv2.Laplacian(plain.rgb, 3).var()

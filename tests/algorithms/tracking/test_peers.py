@@ -15,6 +15,7 @@ from algorithms.tracking.peers import (
     available_trackers,
     make_tracker,
 )
+from algorithms.types import BoundingBox
 from tests.algorithms.tracking.test_camshift import background, person
 
 
@@ -145,3 +146,46 @@ def test_staple_learns_only_from_confident_frames():
     assert np.array_equal(t.num, num) and np.array_equal(t.fg, fg)
     t.update(frames[2])
     assert t.psr >= t.params.psr_train and not np.array_equal(t.num, num)
+
+
+def test_staple_reports_a_target_leaving_the_image_lost_and_never_a_box_outside_it():
+    """``min_inside_fraction``: once less than half of the tracked box lies in the image the
+    target has left the view (reported lost at once, not after ``lost_frames``); the boxes
+    reported before that are cut to the image."""
+    from algorithms.tracking.staple import StapleTracker
+
+    rng = np.random.default_rng(6)
+    frames, truth = [], []
+    for k in range(30):
+        img = background(rng)
+        x = 200 + 8 * k
+        if x < 320:
+            truth.append(person(img, min(x, 319), 70))
+        else:
+            truth.append(None)
+        frames.append(img)
+    t = StapleTracker()
+    t.init(frames[0], truth[0])
+    boxes = [t.update(f).box for f in frames[1:]]
+    assert all(b is None or (b.x >= 0 and b.x + b.w <= 320) for b in boxes)
+    gone = next(k for k, g in enumerate(truth) if g is None)
+    # the person is half out of the image 2 frames before it is gone (30 px wide, 8 px/frame)
+    assert all(b is None for b in boxes[gone - 1:])  # boxes[k] is frame k + 1
+
+
+def test_staple_uses_no_colour_cue_for_a_grey_target():
+    """``min_hued_fraction``: a target whose pixels mostly lack hue (grey clothes) gets no
+    hue-saturation model, so the chapter's colour loss cue and redetection stay off."""
+    from algorithms.tracking.staple import StapleTracker
+
+    rng = np.random.default_rng(7)
+    img = background(rng)
+    img[70:160, 100:130] = (120, 120, 125)  # a grey person
+    img[70:80, 110:120] = (200, 40, 40)     # a red cap: a little hue, under half the box
+    t = StapleTracker()
+    t.init(img, BoundingBox(100, 70, 30, 90))
+    assert t.hs_model is None and t.bp_model is None
+    coloured = StapleTracker()
+    frames, truth = _walk(2)
+    coloured.init(frames[0], truth[0])
+    assert coloured.hs_model is not None
