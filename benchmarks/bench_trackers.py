@@ -15,8 +15,12 @@ Input: the OTB-style sequences of ``../shared/data/tracking`` (every folder hold
 ``groundtruth_rect.txt``, read by :func:`scenarios.commands.pursue.read_sequence`, so the boxes
 are those ``testbed pursue`` scores), and rendered flights (``--rendered``: a registered pursuit
 scenario run at the seed with its recording written, then read back from ``video.mp4`` and
-``truth.csv`` through :mod:`recordings`, as a user's recording would be). Frames are decoded
-before any clock starts; every tracker starts from the true box of the first frame.
+``truth.csv`` through :mod:`recordings`, as a user's recording would be; by default three
+flights of ``pursuit-aerial``, the scene made as hard as the real sequences, and six of the
+ground-level scenes). Frames are decoded before any clock starts; every tracker starts from the
+true box of the first frame. For each rendered scenario the table ends with Spearman's rank
+correlation between the trackers' mean AUC there and on the real sequences: does the
+simulation rank the trackers as real footage does?
 
 Speed: per frame, the trackers are updated one after the other (interleaved, so that load from
 other processes falls on all alike); ms/frame is the median update time over the frames after
@@ -248,7 +252,8 @@ def main() -> None:
     ap.add_argument("--sequences", help="comma-separated sequence folders (default: every "
                     "folder of --data holding groundtruth_rect.txt)")
     ap.add_argument("--frames", type=int, help="use the first N frames of each sequence")
-    ap.add_argument("--rendered", default="pursuit-straight:901,pursuit-occlusion:902,"
+    ap.add_argument("--rendered", default="pursuit-aerial:2001,pursuit-aerial:2002,"
+                    "pursuit-aerial:2003,pursuit-straight:901,pursuit-occlusion:902,"
                     "pursuit-outdoor-park:903,pursuit-occlusion:906,pursuit-outdoor-park:907,"
                     "pursuit-indoor-room:908",
                     help="rendered flights SCENARIO:SEED,... ('' for none)")

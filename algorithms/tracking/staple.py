@@ -66,7 +66,7 @@ __all__ = ["StapleParams", "StapleTracker"]
            warmup_frames=POSITIVE_INT, threshold_k=NON_NEGATIVE, threshold_floor=UNIT,
            threshold_ceiling=UNIT, motion_rate=UNIT, psr_train=NON_NEGATIVE,
            redetect_distance=UNIT, colour_lost_frames=POSITIVE_INT,
-           min_inside_fraction=UNIT, min_hued_fraction=UNIT)
+           min_inside_fraction=UNIT, min_hued_fraction=UNIT, redetect_every=POSITIVE_INT)
 class StapleParams:
     """Parameters of :class:`StapleTracker` (Staple's published values where it has them).
 
@@ -148,6 +148,9 @@ class StapleParams:
         floors); a grey or dark person (UAV123 ``wakeboard3``: 0.22, DTB70 ``Surfing06``:
         0.34; the others 0.72-1.0) has a colour model made of a few pixels, which then fires
         on every change of light.
+    redetect_every : int
+        While lost, the whole-frame redetection runs on every n-th frame (the filter's wider
+        search runs on every frame); it costs several times a tracked frame at 1280x720.
     warmup_frames, threshold_k, threshold_floor, threshold_ceiling
         The chapter's loss cue (3.2.2) on top: the Bhattacharyya distance of the box's
         hue-saturation histogram to the first frame's; a frame is weak when it exceeds
@@ -183,6 +186,7 @@ class StapleParams:
     colour_lost_frames: int = 3
     min_inside_fraction: float = 0.5
     min_hued_fraction: float = 0.5
+    redetect_every: int = 2
 
 
 def _cosine_window(h: int, w: int) -> NDArray[np.float32]:
@@ -364,7 +368,7 @@ class StapleTracker:
             self.bp_model = background_weighted(hsv, ib, self.hs_model, self._hs)
         self.distances: list[float] = []
         self.distance = 0.0
-        self.weak = self.colour_weak = 0
+        self.weak = self.colour_weak = self.lost_for = 0
         self.lost = False
         self.psr = float("inf")
         self.vx = self.vy = 0.0
@@ -400,9 +404,10 @@ class StapleTracker:
             self.vx = (1 - a) * self.vx + a * (self.cx - ox)
             self.vy = (1 - a) * self.vy + a * (self.cy - oy)
         if self.lost:  # follow the best peak, report a box once it is strong again
+            self.lost_for += 1
             if self.psr >= p.psr_found and not self._colour_lost(rgb):
                 self.lost, self.weak, self.colour_weak = False, 0, 0
-            elif self._redetect(rgb):
+            elif self.lost_for % p.redetect_every == 0 and self._redetect(rgb):
                 self.lost, self.weak, self.colour_weak = False, 0, 0
             return TrackerUpdate(None if self.lost else self._shown(wid, hgt), None)
         if s != 1.0:
@@ -416,6 +421,7 @@ class StapleTracker:
         inside = self._box().clip(wid, hgt).area / max(1e-9, self.w * self.h)
         if self.weak >= p.lost_frames or self.colour_weak >= p.colour_lost_frames or \
                 inside < p.min_inside_fraction:
+            self.lost_for = 0
             self.lost = True
             return TrackerUpdate(None, None)
         if self.psr >= p.psr_train:

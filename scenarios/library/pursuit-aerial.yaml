@@ -9,8 +9,11 @@ description: >
   Experiment IV and the tracker benchmark on the hard case.
 tags: [pursuit, benchmark, real-like]
 seed: 1
-# tuning seeds: none yet (the scene was built before any tracker was tried on it; the tracker
-# ranking and Experiment IV figures of issue 23 use seeds 1001-1003)
+# tuning seeds: 5 and 1001-1003 were looked at while the scene was designed (its altitude,
+# distance and compression were changed after the trackers' scores at 1001-1002, to make the
+# scene about as hard as the real sequences); 31: two tracker changes were tried on its
+# recording and dropped (no setting was chosen on this scenario); issue 23's figures use 41.
+tuning_seeds: [5, 31, 1001, 1002, 1003]
 config:
   flight:
     duration_s: 40.0

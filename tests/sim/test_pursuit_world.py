@@ -209,3 +209,32 @@ def test_shake_blur_and_compression_change_the_image_and_the_truth_follows_the_v
     assert diff.mean() > 1.0
     # blurred: fewer fine edges
     assert cv2.Laplacian(degraded.rgb, 3).var() < cv2.Laplacian(plain.rgb, 3).var()
+
+
+def test_gimbal_keeps_the_camera_level_while_the_drone_tilts():
+    """``camera_gimbal``: flying forward pitches the body, not the camera; the optical axis
+    stays at the mount's pitch below the horizon and the image's x axis stays horizontal."""
+    import math
+
+    from sim.ardrone import ArDroneParams
+
+    def tilted_frame(gimbal):
+        params = PursuitWorldParams(scene="park", camera_gimbal=gimbal, camera_noise_sigma=0.0,
+                                    drone=ArDroneParams(camera_pitch_rad=0.3))
+        w = build_pursuit_world(params, np.random.SeedSequence(8))
+        try:
+            fr = None
+            for _ in range(60):  # 0.3 s of full forward pitch and some roll
+                if w.step(ArDroneCommand(roll=0.5, pitch=1.0))[1]:
+                    fr = w.frame()
+            return w.drone_pose(), fr.truth.world_from_camera
+        finally:
+            w.close()
+
+    body, cam = tilted_frame(True)
+    assert abs(body.rotation[2, 0]) > 0.1  # the body is pitched
+    axis, right = cam.rotation[:, 2], cam.rotation[:, 0]
+    assert math.asin(-axis[2]) == pytest.approx(0.3, abs=1e-3)
+    assert abs(right[2]) < 1e-3
+    _, fixed = tilted_frame(False)
+    assert abs(math.asin(-fixed.rotation[2, 2]) - 0.3) > 0.05
