@@ -12,8 +12,9 @@ seed: 1
 # tuning seeds: 5 and 1001-1003 were looked at while the scene was designed (its altitude,
 # distance and compression were changed after the trackers' scores at 1001-1002, to make the
 # scene about as hard as the real sequences); 31: two tracker changes were tried on its
-# recording and dropped (no setting was chosen on this scenario); issue 23's figures use 41.
-tuning_seeds: [5, 31, 1001, 1002, 1003]
+# recording and dropped; 41: looked at while the redetection cadence (redetect_every, chosen
+# on pursuit-occlusion / pursuit-leave-fov seed 1) was set. Issue 23's figures use 51.
+tuning_seeds: [5, 31, 41, 1001, 1002, 1003]
 config:
   flight:
     duration_s: 40.0

@@ -8,8 +8,10 @@ tags: [pursuit, paper-table-3.1]
 seed: 1
 # tuning seeds: 1: the tracker was tuned on it (the seed-3 Experiment IV test says "not the seed
 # the tracker was tuned on", 4cb8838). 3: that test's seed while the tracker was still being
-# changed (545afbc changed the reported box after it).
-tuning_seeds: [1, 3]
+# changed (545afbc changed the reported box after it). Seed 1 also chose the Staple-like
+# tracker's loss and redetection settings (2026-12-24); 31: its false boxes were looked at
+# (nothing changed after).
+tuning_seeds: [1, 3, 31]
 config:
   flight:
     duration_s: 40.0

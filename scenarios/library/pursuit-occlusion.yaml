@@ -8,7 +8,8 @@ tags: [pursuit, paper-table-3.1]
 seed: 1
 # tuning seeds: 1: the tracker was tuned on it (the seed-3 Experiment IV test says "not the seed
 # the tracker was tuned on", 4cb8838). 3: that test's seed while the tracker was still being
-# changed (545afbc changed the reported box after it).
+# changed (545afbc changed the reported box after it). Seed 1 also chose the Staple-like
+# tracker's loss and redetection settings (2026-12-24).
 tuning_seeds: [1, 3]
 config:
   flight:
