@@ -67,7 +67,7 @@ def fly_rendered(name: str, seed: int) -> dict:
     params = config.flight.world
     world_ss, pursuer_ss = np.random.SeedSequence(seed).spawn(2)
     world = build_pursuit_world(params, world_ss, render=True)
-    tracked = TrackedFlight(config.tracker, config.tracker_name)
+    tracked = TrackedFlight(config.tracker, config.tracker_name, config.staple)
 
     def on_frame(fr: object) -> None:
         t = fr.truth  # type: ignore[attr-defined]

@@ -29,7 +29,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import cv2
 import numpy as np
@@ -38,6 +38,9 @@ from numpy.typing import NDArray
 from algorithms.errors import MissingDependencyError, ValidationError
 from algorithms.tracking.camshift import CamshiftParams, CamshiftTracker, TrackResult
 from algorithms.types import BoundingBox
+
+if TYPE_CHECKING:
+    from algorithms.tracking.staple import StapleParams
 
 __all__ = ["CONTRIB_INSTALL", "TRACKER_LABELS", "TRACKER_NAMES", "CamshiftPeer", "OpenCvTracker",
            "Tracker", "TrackerName", "TrackerUpdate", "available_trackers", "make_tracker"]
@@ -193,15 +196,16 @@ def available_trackers() -> list[str]:
     return ["camshift", "staple", *(n for n in _OPENCV if _opencv_constructor(n) is not None)]
 
 
-def make_tracker(name: str | TrackerName, camshift: CamshiftParams | None = None) -> Tracker:
-    """A tracker by name (:data:`TRACKER_NAMES`); ``camshift`` takes its parameters."""
+def make_tracker(name: str | TrackerName, camshift: CamshiftParams | None = None,
+                 staple: StapleParams | None = None) -> Tracker:
+    """A tracker by name (:data:`TRACKER_NAMES`); ours take their parameters."""
     key = str(name).strip().lower()
     if key == "camshift":
         return CamshiftPeer(camshift)
     if key == "staple":
         from algorithms.tracking.staple import StapleTracker
 
-        return StapleTracker()
+        return StapleTracker(staple)
     if key not in _OPENCV:
         raise ValidationError(f"tracker {name!r}: expected one of {list(TRACKER_NAMES)}")
     return OpenCvTracker(key)

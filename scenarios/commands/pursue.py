@@ -36,6 +36,7 @@ from algorithms.tracking.peers import (
     available_trackers,
     make_tracker,
 )
+from algorithms.tracking.staple import StapleParams
 from algorithms.types import BoundingBox, CameraIntrinsics, ImageFrame
 from recordings.atomic import write_text_atomic
 from recordings.errors import RecordingFormatError
@@ -135,6 +136,8 @@ class PursueConfig:
         (the chapter's, 3.2.2) or one of OpenCV's (:mod:`algorithms.tracking.peers`).
     tracker : CamshiftParams
         The chapter's tracker (3.2.2) with its defaults.
+    staple : StapleParams
+        Our correlation-filter tracker (``--tracker staple``) with its defaults.
     ekf_params : str
         Parameter file of the joint EKF and the sensor-correction baseline; ``default`` is the
         fitted ``scenarios/params/joint_ekf.yaml``.
@@ -153,6 +156,7 @@ class PursueConfig:
 
     tracker_name: TrackerName = TrackerName.CAMSHIFT
     tracker: CamshiftParams = field(default_factory=CamshiftParams)
+    staple: StapleParams = field(default_factory=StapleParams)
     ekf_params: str = "default"
     compare_opencv: bool = True
     peers: list[str] | None = None
@@ -238,11 +242,11 @@ def pursue(source: str | Path, config: PursueConfig | None = None, *,
         if intrinsics is None:
             raise ValidationError("odometry given but no camera intrinsics: pass --intrinsics "
                                   "fx,fy,cx,cy (or put camera.txt beside the video)")
-    primary = make_tracker(config.tracker_name, config.tracker)
+    primary = make_tracker(config.tracker_name, config.tracker, config.staple)
     names = [n for n in available_trackers() if n != primary.name
              and (config.peers is None or n in config.peers)] \
         if config.compare_opencv and gt else []
-    others = {n: make_tracker(n, config.tracker) for n in names}
+    others = {n: make_tracker(n, config.tracker, config.staple) for n in names}
     rows, boxes, stamps, phases, times = [], [], [], [], []
     other_boxes: dict[str, list] = {n: [] for n in others}
     other_ms: dict[str, list] = {n: [] for n in others}

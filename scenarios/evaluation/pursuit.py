@@ -19,6 +19,7 @@ from algorithms.localization.replay import METHODS, LocalizationRun, replay, rms
 from algorithms.tracking.camshift import CamshiftParams, Phase, TrackResult
 from algorithms.tracking.evaluation import experiment_iv_rates, otb_scores
 from algorithms.tracking.peers import Tracker, TrackerName, make_tracker
+from algorithms.tracking.staple import StapleParams
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
 from scenarios import PARAMS_DIR
 from scenarios.config import ConfigError, build, read_yaml_mapping
@@ -116,6 +117,7 @@ class TrackedFlight:
 
     params: CamshiftParams = field(default_factory=CamshiftParams)
     name: TrackerName = TrackerName.CAMSHIFT
+    staple: StapleParams = field(default_factory=StapleParams)
     tracker: Tracker | None = None
     t_s: list[float] = field(default_factory=list)
     boxes: list[BoundingBox | None] = field(default_factory=list)
@@ -129,7 +131,7 @@ class TrackedFlight:
                 self.boxes.append(None)
                 self.results.append(None)
                 return None
-            self.tracker = make_tracker(self.name, self.params)
+            self.tracker = make_tracker(self.name, self.params, self.staple)
             self.tracker.init(rgb, init_box)
             self.boxes.append(init_box)
             self.results.append(None)

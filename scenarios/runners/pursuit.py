@@ -20,6 +20,7 @@ from algorithms.checks import NON_NEGATIVE_INT, validated
 from algorithms.control.pursuit import CommandLimits, PursuitControllerParams
 from algorithms.tracking.camshift import CamshiftParams
 from algorithms.tracking.peers import TrackerName
+from algorithms.tracking.staple import StapleParams
 from algorithms.types import navdata_array
 from recordings.mavlink import DEFAULT_START_UNIX_S, read_mavlink_navdata
 from recordings.navdata_csv import read_navdata_csv
@@ -123,6 +124,8 @@ class PursuitConfig:
         default, ``staple`` (ours) or one of OpenCV's.
     tracker : CamshiftParams
         The chapter tracker's parameters (3.2.2).
+    staple : StapleParams
+        Our correlation-filter tracker's parameters (``tracker_name: staple``).
     ekf_params : str
         Parameter file of the filters; ``default`` is the fitted file shipped in
         ``scenarios/params/joint_ekf.yaml``.
@@ -141,6 +144,7 @@ class PursuitConfig:
     evaluate: bool = True
     tracker_name: TrackerName = TrackerName.CAMSHIFT
     tracker: CamshiftParams = field(default_factory=CamshiftParams)
+    staple: StapleParams = field(default_factory=StapleParams)
     ekf_params: str = "default"
     path_mix: tuple[PathKind, ...] = ()
     reference: bool = False
@@ -186,7 +190,7 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     samples: list = []
     from scenarios.evaluation.pursuit import TrackedFlight
 
-    tracked = TrackedFlight(config.tracker, config.tracker_name)
+    tracked = TrackedFlight(config.tracker, config.tracker_name, config.staple)
     closed = flight.pursuer is PursuerKind.CLOSED_LOOP
     rendered = config.mode is PursuitMode.RENDERED
     do_track = (config.evaluate or closed) and rendered
