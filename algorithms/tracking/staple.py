@@ -430,23 +430,27 @@ class StapleTracker:
         conf = float(min(1.0, self.psr / (2 * p.psr_found)))
         return TrackerUpdate(self._shown(wid, hgt), conf)
 
-    def _box_hist(self, rgb: NDArray[np.uint8]) -> NDArray[np.float32] | None:
-        """The box's hue-saturation histogram (None when empty or the box under 2x2 px)."""
+    def _box_hsv(self, rgb: NDArray[np.uint8]) -> NDArray[np.uint8] | None:
+        """The box's pixels in HSV (None when the box is under 2x2 px inside the image)."""
         ib = _int_box(self._box(), rgb.shape[1], rgb.shape[0])
         if ib is None:
             return None
         x0, y0, w, h = ib
-        hsv = cv2.cvtColor(rgb[y0:y0 + h, x0:x0 + w], cv2.COLOR_RGB2HSV)
-        hist = hs_histogram(np.asarray(hsv, np.uint8), None, self._hs)
+        return np.asarray(cv2.cvtColor(rgb[y0:y0 + h, x0:x0 + w], cv2.COLOR_RGB2HSV), np.uint8)
+
+    def _box_hist(self, rgb: NDArray[np.uint8]) -> NDArray[np.float32] | None:
+        """The box's hue-saturation histogram (None when empty or the box under 2x2 px)."""
+        hsv = self._box_hsv(rgb)
+        if hsv is None:
+            return None
+        hist = hs_histogram(hsv, None, self._hs)
         return hist if float(hist.sum()) > 0 else None
 
     def _hued_fraction(self, rgb: NDArray[np.uint8]) -> float:
         """Fraction of the box's pixels that carry a hue (the chapter's S and V floors)."""
-        ib = _int_box(self._box(), rgb.shape[1], rgb.shape[0])
-        if ib is None:
+        hsv = self._box_hsv(rgb)
+        if hsv is None:
             return 0.0
-        x0, y0, w, h = ib
-        hsv = np.asarray(cv2.cvtColor(rgb[y0:y0 + h, x0:x0 + w], cv2.COLOR_RGB2HSV), np.uint8)
         return float(np.mean((hsv[..., 1] >= self._hs.min_saturation)
                              & (hsv[..., 2] >= self._hs.min_value)))
 
@@ -473,8 +477,9 @@ class StapleTracker:
 
         Candidates are the regions of the colour back-projection whose histogram is within
         the colour threshold of the model (nearest first); the first at which the filter's
-        response has a PSR of at least ``psr_found`` at one of ``redetect_scales`` (tried in
-        that order) is taken and tracking resumes there, at that scale.
+        response has a PSR of at least ``psr_found`` is taken and tracking resumes there; failing
+        that, the nearest in colour within ``redetect_distance`` where the PSR is above
+        ``psr_lost``, with the filter trained afresh.
         """
         p = self.params
         if self.bp_model is None or self.hs_model is None:
