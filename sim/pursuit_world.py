@@ -592,8 +592,7 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
     walkers_spec = []
     for k in range(params.bystanders):
         if params.bystanders_similar:
-            shirt = tuple(np.clip(np.array(params.person.clothing.shirt)
-                                  + crowd_rng.uniform(-0.08, 0.08, 3), 0, 1))
+            shirt = _look_alike(params.person.clothing.shirt, crowd_rng)
         else:
             shirt = tuple(crowd_rng.uniform(0.1, 0.9, 3))
         person = PersonParams(height_m=float(crowd_rng.uniform(1.6, 1.9)),
@@ -609,13 +608,10 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
     for k in range(params.companions):
         side = 1.0 if k % 2 == 0 else -1.0
         offset = side * params.companion_offset_m * (1 + k // 2)
-        shirt = tuple(np.clip(np.array(params.person.clothing.shirt)
-                              + crowd_rng.uniform(-0.08, 0.08, 3), 0, 1))
-        trousers = tuple(np.clip(np.array(params.person.clothing.trousers)
-                                 + crowd_rng.uniform(-0.08, 0.08, 3), 0, 1))
+        shirt = _look_alike(params.person.clothing.shirt, crowd_rng)
+        trousers = _look_alike(params.person.clothing.trousers, crowd_rng)
         person = PersonParams(height_m=float(crowd_rng.uniform(1.6, 1.9)),
-                              clothing=Clothing(shirt=shirt,  # type: ignore[arg-type]
-                                                trousers=trousers))  # type: ignore[arg-type]
+                              clothing=Clothing(shirt=shirt, trousers=trousers))
         cpath = _beside(path, offset, float(crowd_rng.uniform(0.9, 1.1)))
         start_c = cpath.waypoints_m[0]
         add_person(b, person, name=f"companion{k}", label="bystander", group=1,
@@ -637,6 +633,13 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
                         np.random.default_rng(cam_ss), render=render,
                         wind_rng=np.random.default_rng(wind_ss),
                         effects_rng=np.random.default_rng(effects_ss))
+
+
+def _look_alike(colour: tuple[float, float, float], rng: np.random.Generator
+                ) -> tuple[float, float, float]:
+    """A colour close to ``colour`` (each channel within 0.08): a look-alike's clothes."""
+    r, g, b = np.clip(np.asarray(colour) + rng.uniform(-0.08, 0.08, 3), 0, 1).tolist()
+    return (r, g, b)
 
 
 def _beside(path: WalkPath, offset_m: float, speed_factor: float) -> WalkPath:
