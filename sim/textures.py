@@ -170,11 +170,16 @@ def tiles(rng: np.random.Generator, size: int = 256, n: int = 4,
     (size, size, 3) uint8 ndarray
     """
     img = noise_texture(rng, size, base, 0.08, (8, 32)).astype(np.float32)
-    w = size // n
-    for i in range(n):
-        img[i * w: i * w + 2] *= 0.6
-        img[:, i * w: i * w + 2] *= 0.6
+    _darken_joints(img, n, 0.6)
     return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _darken_joints(img: NDArray[np.float32], n: int, factor: float) -> None:
+    """Darken, in place, the 2-pixel joints of an ``n`` by ``n`` grid of tiles or slabs."""
+    w = img.shape[0] // n
+    for i in range(n):
+        img[i * w: i * w + 2] *= factor
+        img[:, i * w: i * w + 2] *= factor
 
 
 def paving(rng: np.random.Generator, size: int = 256, n: int = 6) -> NDArray:
@@ -193,9 +198,7 @@ def paving(rng: np.random.Generator, size: int = 256, n: int = 6) -> NDArray:
             img[i * w:(i + 1) * w, j * w:(j + 1) * w] *= rng.uniform(0.88, 1.1)
     stains = noise_texture(rng, size, (1.0, 1.0, 1.0), 0.5, (4, 12)).astype(np.float32) / 255
     img *= np.clip(stains, 0.75, 1.0)
-    for i in range(n):
-        img[i * w: i * w + 2] *= 0.65
-        img[:, i * w: i * w + 2] *= 0.65
+    _darken_joints(img, n, 0.65)
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
