@@ -82,8 +82,7 @@ def fly_rendered(name: str, seed: int) -> dict:
     return {"navdata": log.navdata, "frames": list(zip([f.t_s for f in log.frames],
                                                        tracked.boxes)),
             "truth": np.array([f.truth.target_drone_m for f in log.frames]).reshape(-1, 3),
-            "intrinsics": params.camera.intrinsics, "camera_pos_m": params.drone.camera_pos_m,
-            "camera_pitch_rad": params.drone.camera_pitch_rad}
+            "intrinsics": params.camera.intrinsics, "drone": params.drone}
 
 
 def fly_exp1(level: float, seed: int) -> dict:
@@ -121,7 +120,7 @@ def score(flight: dict, joints: dict[str, JointEkfParams], sensor: JointEkfParam
           sensor_tracker: JointEkfParams | None = None) -> dict:
     """RMSE of each joint variant, and (with the ``chapter`` variant) of both baselines;
     ``sensor_tracker`` adds sensor correction with its tracker-box parameters."""
-    mount = mount_for(flight["intrinsics"], flight["camera_pos_m"], flight["camera_pitch_rad"])
+    mount = mount_for(flight["intrinsics"], flight.get("drone"))  # (older caches: none)
     truth = flight["truth"]
     out: dict = {}
     if sensor_tracker is not None:

@@ -83,7 +83,7 @@ def refit_tracker(flights: dict, joint: object, sensor: object, base: dict, seed
 def _method_rmse(args: tuple) -> float:
     key, method, params = args
     f = _FLIGHTS[key]
-    mount = mount_for(f["intrinsics"], f["camera_pos_m"], f["camera_pitch_rad"])
+    mount = mount_for(f["intrinsics"], f.get("drone"))  # (older caches: none)
     run = replay(f["navdata"], f["frames"], mount, params, params, (method,))
     return rmse(run.estimates[method], f["truth"], run.measured)
 

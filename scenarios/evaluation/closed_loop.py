@@ -31,7 +31,7 @@ from algorithms.localization.imm import make_joint_filter
 from algorithms.localization.joint_ekf import JointEkfParams, undistort_box
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
 from scenarios.evaluation.pursuit import PRESENT_VISIBLE_FRACTION, TrackedFlight, mount_for
-from sim.ardrone import ArDroneCommand
+from sim.ardrone import ArDroneCommand, ArDroneParams
 
 __all__ = ["FrameControl", "PerceptionPursuer", "closed_loop_metrics"]
 
@@ -64,9 +64,8 @@ class PerceptionPursuer:
         The tracker over the rendered frames; None in box mode (the sensor's box is used).
     latency_s : float
         From a frame to its command reaching the firmware.
-    camera_position_m : (float, float, float)
-    camera_pitch_rad : float
-        The camera's mount (:class:`sim.ardrone.ArDroneParams`).
+    drone : ArDroneParams
+        The vehicle, for its camera's mount.
     """
 
     controller: PursuitControllerParams
@@ -74,13 +73,11 @@ class PerceptionPursuer:
     ekf: JointEkfParams
     tracked: TrackedFlight | None = None
     latency_s: float = 0.1
-    camera_position_m: tuple[float, float, float] = (0.21, 0.0, 0.01)
-    camera_pitch_rad: float = 0.0
+    drone: ArDroneParams = field(default_factory=ArDroneParams)
     frames: list[FrameControl] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.filter = make_joint_filter(mount_for(self.intrinsics, self.camera_position_m,
-                                                 self.camera_pitch_rad),
+        self.filter = make_joint_filter(mount_for(self.intrinsics, self.drone),
                                         self.ekf)
         self.control = PursuitController(self.controller)
         self._queue: deque[tuple[float, ArDroneCommand]] = deque()

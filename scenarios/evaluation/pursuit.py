@@ -23,6 +23,7 @@ from algorithms.tracking.staple import StapleParams
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
 from scenarios import PARAMS_DIR
 from scenarios.config import ConfigError, build, read_yaml_mapping
+from sim.ardrone import ArDroneParams
 
 __all__ = ["DEFAULT_EKF_PARAMS", "TrackedFlight", "load_ekf_params", "localization_metrics",
            "mount_for", "save_ekf_params", "tracker_metrics"]
@@ -95,14 +96,16 @@ def save_ekf_params(path: str | Path, joint: JointEkfParams, sensor: JointEkfPar
 
 
 def mount_for(intrinsics: CameraIntrinsics,
-              position_m: tuple[float, float, float] = (0.21, 0.0, 0.01),
-              pitch_rad: float = 0.0) -> CameraMount:
+              drone: ArDroneParams | None = None) -> CameraMount:
     """The front-camera mount of the AR.Drone for given intrinsics (pinhole part).
 
-    ``pitch_rad``: the camera tilted down (:attr:`sim.ardrone.ArDroneParams.camera_pitch_rad`).
+    ``drone``: the vehicle whose camera it is (its ``camera_pos_m`` and ``camera_pitch_rad``;
+    None: the AR.Drone's defaults).
     """
+    d = drone or ArDroneParams()
     return CameraMount.front(intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy,
-                             position_m, intrinsics.width, intrinsics.height, pitch_rad)
+                             d.camera_pos_m, intrinsics.width, intrinsics.height,
+                             d.camera_pitch_rad)
 
 
 @dataclass
@@ -173,12 +176,11 @@ def tracker_metrics(flight: TrackedFlight, truth_boxes: Sequence[BoundingBox | N
 def localization(navdata: Sequence[NavdataSample], t_s: Sequence[float],
                  boxes: Sequence[BoundingBox | None], intrinsics: CameraIntrinsics,
                  joint: JointEkfParams, sensor: JointEkfParams,
-                 camera_position_m: tuple[float, float, float] = (0.21, 0.0, 0.01),
-                 camera_pitch_rad: float = 0.0) -> LocalizationRun:
+                 drone: ArDroneParams | None = None) -> LocalizationRun:
     """Replay the three methods; boxes of a distorted camera are undistorted first."""
     pin = [None if b is None else undistort_box(b, intrinsics) for b in boxes]
     return replay(navdata, list(zip(t_s, pin)),
-                  mount_for(intrinsics, camera_position_m, camera_pitch_rad), joint, sensor)
+                  mount_for(intrinsics, drone), joint, sensor)
 
 
 def localization_metrics(run: LocalizationRun, truth_robot: np.ndarray) -> dict:

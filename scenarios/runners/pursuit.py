@@ -306,7 +306,7 @@ def _closed_loop_pursuer(config: PursuitConfig, flight: FlightConfig,
     return PerceptionPursuer(replace(flight.controller, limits=limits),
                              flight.world.camera.intrinsics, joint,
                              tracked,  # type: ignore[arg-type]
-                             flight.latency_s, drone.camera_pos_m, drone.camera_pitch_rad)
+                             flight.latency_s, drone)
 
 
 def _closed_loop_metrics(config: PursuitConfig, flight: FlightConfig, log: object,
@@ -429,7 +429,7 @@ def _evaluate(config: PursuitConfig, params: PursuitWorldParams, log: object, tr
                                     else "sensor")
     run = localization(log.navdata, [f.t_s for f in frames], boxes,  # type: ignore[attr-defined]
                        params.camera.intrinsics, joint, sensor,
-                       params.drone.camera_pos_m, params.drone.camera_pitch_rad)
+                       params.drone)
     truth = np.array([f.truth.target_drone_m for f in frames]) if frames else np.zeros((0, 3))
     metrics["localization"] = localization_metrics(run, truth)
     return run

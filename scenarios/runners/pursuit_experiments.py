@@ -59,8 +59,7 @@ def simulate_box_flight(flight: FlightConfig, seed: int) -> dict:
             "frames": [(f.t_s, f.sensor_box) for f in log.frames],
             "truth": np.array([f.truth.target_drone_m for f in log.frames]),
             "intrinsics": params.camera.intrinsics,
-            "camera_pos_m": params.drone.camera_pos_m,
-            "camera_pitch_rad": params.drone.camera_pitch_rad}
+            "drone": params.drone}
 
 
 def _score(flight: dict, joint: JointEkfParams, sensor: JointEkfParams,
@@ -68,8 +67,7 @@ def _score(flight: dict, joint: JointEkfParams, sensor: JointEkfParams,
     from scenarios.evaluation.pursuit import mount_for
 
     run = replay(flight["navdata"], flight["frames"],
-                 mount_for(flight["intrinsics"], flight["camera_pos_m"],
-                           flight["camera_pitch_rad"]),
+                 mount_for(flight["intrinsics"], flight["drone"]),
                  joint, sensor, methods)
     return {m: rmse(run.estimates[m], flight["truth"], run.measured) for m in methods}
 
@@ -220,8 +218,7 @@ def localization_run(config: LocalizationConfig, ctx: RunContext) -> RunOutcome:
     ctx.timings["simulate_s"] = time.perf_counter() - t0
     ctx.progress(1, 2, "flight")
     run = replay(flight["navdata"], flight["frames"],
-                 mount_for(flight["intrinsics"], flight["camera_pos_m"],
-                           flight["camera_pitch_rad"]),
+                 mount_for(flight["intrinsics"], flight["drone"]),
                  joint, sensor)
     ctx.progress(2, 2, "flight")
     truth = flight["truth"]

@@ -161,7 +161,7 @@ def test_aerial_camera_looks_down_at_its_pitch_and_the_mount_agrees():
                                 start_distance_m=20.0, start_altitude_m=15.0)
     w, fr = _first_frame(params)
     cam = w.drone_pose().inverse().compose(fr.truth.world_from_camera)
-    mount = mount_for(params.camera.intrinsics, params.drone.camera_pos_m, pitch)
+    mount = mount_for(params.camera.intrinsics, params.drone)
     assert np.allclose(cam.rotation, mount.robot_from_camera.rotation, atol=1e-6)
     optical_axis_world = fr.truth.world_from_camera.rotation[:, 2]
     assert math.asin(-optical_axis_world[2]) == pytest.approx(pitch, abs=0.02)
