@@ -12,12 +12,17 @@ values) and its CIELAB conversion (:func:`skimage.color.rgb2lab`, computed here 
 :func:`algorithms.colour.skimage_lab_from_rgb`), so the labels are identical, not just similar.
 Only the work is organised differently: the rows run in parallel
 (``numba.prange``), the pixels of a row side by side (vectorised), and each Gaussian weight,
-being symmetric in its two pixels, is computed once and used for both, which halves the calls
-to ``exp``. The weights go through the C library's ``exp``, as scikit-image's Cython does, so
-the two agree wherever they share a C library. On a 720x480 frame this takes about a third of
-scikit-image's time on one core, and it scales with cores (``NUMBA_NUM_THREADS`` caps them;
-the sweeps set it per worker). Numba may pick GNU OpenMP for its threads, which does not
-survive ``fork()`` after a parallel call: start process pools with "spawn", as the sweeps do.
+being symmetric in its two pixels, is computed once and used for both, which halves the
+exponentials. The exponential is our own (:func:`_exp_scaled`: Cody-Waite reduction and a
+polynomial, within 1 ulp of the C library's ``exp`` that scikit-image's Cython calls, tested),
+because a call into the C library cannot be vectorised and was two thirds of the time. A
+weight may thus differ from scikit-image's in its last bit; a label could change only where
+two neighbouring densities agree to about 1e-14, against the 1e-5 noise that separates them,
+and on every image tested (the tests' and the benchmark's 720x480 photo) the labels are
+identical. On a 720x480 frame this takes about a quarter of scikit-image's time on one core,
+and it scales with cores (``NUMBA_NUM_THREADS`` caps them; the sweeps set it per worker).
+Numba may pick GNU OpenMP for its threads, which does not survive ``fork()`` after a parallel
+call: start process pools with "spawn", as the sweeps do.
 """
 
 from __future__ import annotations
@@ -158,6 +163,53 @@ def _sq_dists(f: NDArray, r: int, rr: int, dr: int, dc: int, out: NDArray) -> No
         out[i] = (out[i] + tr) + tc
 
 
+# exp(x) = 2**k * exp(r), k = round(x / ln 2), |r| <= ln(2) / 2 (Cody and Waite's reduction,
+# ln 2 split in two so that k * LN2_HI is exact), exp(r) by its Taylor series to r**13 (the
+# remainder is below 5e-18 of the result), 2**k added to the exponent bits. Within 1 ulp of the
+# C library's exp (tested), and free of calls, so that LLVM vectorises it.
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+#: 1.5 * 2**52: adding it rounds to an integer held in the low mantissa bits
+_ROUND = 6755399441055744.0
+_ROUND_BITS = 0x4338000000000000
+#: below this, exp(x) (under 1e-304) is taken as 0: it cannot change a density, which holds
+#: the self weight 1 and the tie-breaking noise
+_EXP_MIN = -700.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _exp_scaled(d2: NDArray, scale: float, n: int, e: NDArray, e_bits: NDArray, t: NDArray,
+                t_bits: NDArray) -> None:
+    """``e[i] = exp(scale * d2[i])`` for ``i < n`` (``scale * d2 <= 0``), vectorised.
+
+    ``e_bits`` and ``t_bits`` are int64 views of the scratch arrays ``e`` and ``t``.
+    """
+    for i in range(n):
+        x = max(d2[i] * scale, _EXP_MIN)
+        k = x * _LOG2E + _ROUND
+        kf = k - _ROUND
+        r = (x - kf * _LN2_HI) - kf * _LN2_LO
+        p = 1.6059043836821613e-10
+        p = p * r + 2.08767569878681e-09
+        p = p * r + 2.505210838544172e-08
+        p = p * r + 2.755731922398589e-07
+        p = p * r + 2.7557319223985893e-06
+        p = p * r + 2.48015873015873e-05
+        p = p * r + 1.984126984126984e-04
+        p = p * r + 1.388888888888889e-03
+        p = p * r + 8.333333333333333e-03
+        p = p * r + 4.1666666666666664e-02
+        p = p * r + 0.16666666666666666
+        p = p * r + 0.5
+        p = p * r + 1.0
+        e[i] = p * r + 1.0
+        t[i] = k
+    for i in range(n):
+        e_bits[i] = e_bits[i] + ((t_bits[i] - _ROUND_BITS) << 52) \
+            if d2[i] * scale > _EXP_MIN else 0
+
+
 @numba.njit(parallel=True, cache=True, nogil=True)
 def _densities(f: NDArray, noise: NDArray, inv: float, kw: int, n_chunks: int) -> NDArray:
     """Parzen densities, bit for bit scikit-image's.
@@ -181,6 +233,10 @@ def _densities(f: NDArray, noise: NDArray, inv: float, kw: int, n_chunks: int) -
         ring = np.empty((ring_rows, n_fwd, w))
         d2 = np.empty(w)
         acc = np.empty(w)
+        e = np.empty(w)
+        t = np.empty(w)
+        e_bits = e.view(np.int64)
+        t_bits = t.view(np.int64)
         for q in range(max(r_begin - kw, 0), r_end):
             slot = q % ring_rows
             # ring[slot, o, c]: weight of (q, c) with (q + dr, c + dc), o = forward offset index
@@ -194,9 +250,8 @@ def _densities(f: NDArray, noise: NDArray, inv: float, kw: int, n_chunks: int) -
                 c0 = max(0, -dc)
                 c1 = max(c0, min(w, w - dc))
                 _sq_dists(f, q, q + dr, dr, dc, d2)
-                out = ring[slot, o, c0:c1]
-                for i in range(c1 - c0):
-                    out[i] = math.exp(d2[i] * inv)
+                _exp_scaled(d2, inv, c1 - c0, e, e_bits, t, t_bits)
+                ring[slot, o, c0:c1] = e[:c1 - c0]
             if q < r_begin:
                 continue
             r = q

@@ -1,5 +1,7 @@
 """Numba quick-shift against scikit-image's: the same labels, exactly, on small images."""
 
+import math
+
 import numba
 import numpy as np
 import pytest
@@ -121,3 +123,23 @@ def test_rejects_bad_inputs():
         quickshift(img, max_dist=float("nan"))
     with pytest.raises(ValidationError, match=r"features: expected an \(H, W, C\) float64"):
         quickshift_features(img, kernel_size=2.0, max_dist=6.0)
+
+
+def test_vectorised_exp_is_within_one_ulp_of_the_c_library():
+    rng = np.random.default_rng(0)
+    d2 = np.concatenate([[0.0, 1e-300, 1.0, 2.0], rng.uniform(0, 60, 20000),
+                         rng.uniform(0, 5600, 2000), [5599.9, 5600.1, 1e6]])
+    scale = -0.125
+    n = d2.size
+    e, t = np.empty(n), np.empty(n)
+    qs._exp_scaled(d2, scale, n, e, e.view(np.int64), t, t.view(np.int64))
+    want = np.array([math.exp(x) for x in d2 * scale])  # the C library's, as skimage's
+    live = d2 * scale > qs._EXP_MIN
+    ulps = np.abs(e[live].view(np.int64) - want[live].view(np.int64))
+    assert ulps.max() <= 1
+    assert e[0] == 1.0
+    assert np.all(e[~live] == 0.0) and np.all(want[~live] < 1e-303)
+    # only the first n entries are written
+    e2 = np.full(n, -1.0)
+    qs._exp_scaled(d2, scale, 10, e2, e2.view(np.int64), t, t.view(np.int64))
+    assert np.all(e2[:10] == e[:10]) and np.all(e2[10:] == -1.0)
