@@ -594,7 +594,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("images", nargs="+", help="image files or folders")
     t.add_argument("--out", required=True, help="output folder")
     t.add_argument("--masks", help="truth masks (folder or VIA JSON) to score against")
-    t.add_argument("--max-side", type=int, help="downscale as in training")
+    t.add_argument("--max-side", type=int, help="downscale images whose longer side exceeds "
+                   "this (default: as the model's training images were)")
     t.add_argument("--skip-bad", action="store_true", help="leave out (and list) images that "
                    "cannot be read, instead of stopping")
     t.set_defaults(func=_cmd_segment)

@@ -27,6 +27,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from algorithms.checks import NON_NEGATIVE, UNIT, Interval, check_rgb, coerce_enum, validated
+from algorithms.colour import skimage_lab_from_rgb
 from algorithms.errors import ValidationError
 from algorithms.model_files import load_npz_model, save_npz_model
 from algorithms.segmentation.dsift import DenseSiftParams, dense_sift, grid_centres
@@ -39,7 +40,9 @@ from algorithms.segmentation.superpixels import (
 
 __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "CrfParams", "DenseSegmenter", "ImageFeatures",
            "SegmentationParams", "SegmentationResult", "SvmKernel", "SvmParams", "crf_labels",
-           "image_features", "neighbour_histograms"]
+           "feature_size", "image_features", "neighbour_histograms", "real_image_params",
+           "superpixel_features",
+           "train_colour_dictionary"]
 
 #: what a model file says it is, and the version of its layout
 MODEL_FORMAT = "vismon-dense-segmenter"
@@ -58,7 +61,7 @@ class SvmKernel(enum.StrEnum):
 
 
 @dataclass(frozen=True, kw_only=True)
-@validated(threshold=UNIT)
+@validated(threshold=UNIT, near_fraction=UNIT, near_hops=Interval(1, 10, integer=True))
 class SvmParams:
     """The superpixel classifier (4.2.3).
 
@@ -76,6 +79,13 @@ class SvmParams:
         Training histograms drawn per image, half fruit and half not (4.2.3: 100).
     threshold : float
         A superpixel is fruit when its fruit probability exceeds this (4.2.3's threshold).
+    near_fraction : float
+        Our addition: the share of an image's non-fruit histograms drawn from the non-fruit
+        superpixels within ``near_hops`` of fruit (the crowns, the shadows between fruit, the
+        belt at their edge), the rest from the others. 0 is the chapter's uniform draw, in
+        which the easy far background dominates.
+    near_hops : int
+        What "near" means for ``near_fraction``, in superpixel hops.
     """
 
     kernel: SvmKernel = SvmKernel.RBF
@@ -84,6 +94,8 @@ class SvmParams:
     folds: int = 3
     per_image: int = 100
     threshold: float = 0.5
+    near_fraction: float = 0.0
+    near_hops: int = 2
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kernel", coerce_enum("SvmParams.kernel", self.kernel, SvmKernel))
@@ -117,6 +129,21 @@ class SegmentationParams:
     neighbours : int
         ``N``: superpixels within this many hops join a histogram (4.3: 2 is best).
     use_crf : bool
+    own_histogram : bool
+        Our addition: the superpixel's own word histogram (``N = 0``) beside the
+        ``N``-neighbour one. The neighbourhood says that fruit is near, the superpixel's own
+        words whether it is fruit itself: on real conveyor images the chapter's histograms
+        call the crowns and the shadows between touching fruit "fruit" (False: the chapter's).
+    colour_words : int
+        Our addition: a dictionary of this many CIELAB colours (k-means over
+        ``colour_descriptors`` training pixels), and the superpixel's own histogram of them
+        beside the word histograms (0: none, the chapter's texture-only signature).
+    colour_descriptors : int
+        Pixels drawn over all training images for the colour dictionary.
+
+    The feature of a superpixel is its parts (``N``-neighbour words, then its own words and
+    its colours when switched on), each L1-normalised, side by side and divided by their
+    number, so that it still sums to 1.
     """
 
     superpixels: SuperpixelParams = field(default_factory=SuperpixelParams)
@@ -127,6 +154,9 @@ class SegmentationParams:
     svm: SvmParams = field(default_factory=SvmParams)
     crf: CrfParams = field(default_factory=CrfParams)
     use_crf: bool = True
+    own_histogram: bool = False
+    colour_words: int = 0
+    colour_descriptors: int = 200_000
 
     def __post_init__(self) -> None:
         if self.words < 2:
@@ -136,6 +166,29 @@ class SegmentationParams:
                                   f"({self.words}), got {self.dictionary_descriptors}")
         if not 0 <= self.neighbours <= 10:
             raise ValidationError(f"neighbours: expected 0..10, got {self.neighbours}")
+        if self.colour_words != 0 and not 2 <= self.colour_words <= 4096:
+            raise ValidationError(f"colour_words: expected 0 (none) or 2..4096, got "
+                                  f"{self.colour_words}")
+        if self.colour_words and self.colour_descriptors < self.colour_words:
+            raise ValidationError("colour_descriptors: expected at least `colour_words` "
+                                  f"({self.colour_words}), got {self.colour_descriptors}")
+
+
+def real_image_params() -> SegmentationParams:
+    """4.2's method with our additions for real images (own histogram, colours, near negatives).
+
+    On the shared conveyor pineapples (``../shared/data/fruit/pineapple_conveyor_measure-
+    pineapple``, 720 px wide) the chapter's histograms take the crowns and the shadows between
+    touching fruit for fruit: 4.09 % of the frame falsely fruit, 94.56 % pixel accuracy.
+    Chosen on images ``i mod 4`` in {0, 1} (training) and ``i mod 4 = 2`` (scoring) of that
+    set's sorted list, never on ``i mod 4 = 3``: the superpixel's own word histogram beside
+    the ``N = 2`` one, 32 CIELAB colour words, and all non-fruit training superpixels drawn
+    near fruit gave 96.66 % and 1.75 % there (a 300-word dictionary, ``N = 1`` or 3, the
+    neighbours' colours, 970 px frames and finer superpixels each changed the accuracy by
+    0.2 points or less). The chapter's values otherwise (4.2.3).
+    """
+    return SegmentationParams(own_histogram=True, colour_words=32,
+                              svm=SvmParams(near_fraction=1.0))
 
 
 # --------------------------------------------------------------------------------------------
@@ -190,6 +243,21 @@ class ImageFeatures:
             self._counts[key] = counts.reshape(self.graph.n, v).astype(np.float64)
         return self._counts[key]
 
+    def colour_counts(self, colours: NDArray[np.float32]) -> NDArray[np.float64]:
+        """(K, C) counts of each CIELAB colour word among the pixels of each superpixel."""
+        key = ("colour", colours.shape, colours.tobytes())
+        if key not in self._counts:
+            words = assign_words(self.lab_pixels(), colours)
+            v = len(colours)
+            counts = np.bincount(self.labels.ravel().astype(np.int64) * v + words,
+                                 minlength=self.graph.n * v)
+            self._counts[key] = counts.reshape(self.graph.n, v).astype(np.float64)
+        return self._counts[key]
+
+    def lab_pixels(self) -> NDArray[np.float32]:
+        """(H * W, 3) float32 CIELAB of the pixels, in raster order."""
+        return skimage_lab_from_rgb(self.rgb).reshape(-1, 3).astype(np.float32)
+
 
 def image_features(rgb: NDArray[np.uint8], params: SegmentationParams) -> ImageFeatures:
     """Superpixels, their graph and the dense SIFT grid of one image."""
@@ -218,9 +286,58 @@ def assign_words(descriptors: NDArray[np.float32], centroids: NDArray[np.float32
 def neighbour_histograms(counts: NDArray[np.float64], graph: SuperpixelGraph, hops: int
                          ) -> NDArray[np.float64]:
     """Each superpixel's word counts summed over those within ``hops``, L1-normalised."""
-    summed = graph.within_hops(hops).astype(np.float64) @ counts
-    total = summed.sum(axis=1, keepdims=True)
-    return np.divide(summed, total, out=np.zeros_like(summed), where=total > 0)
+    return _l1(graph.within_hops(hops).astype(np.float64) @ counts)
+
+
+def _l1(counts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rows divided by their sums (rows of zeros stay zero)."""
+    total = counts.sum(axis=1, keepdims=True)
+    return np.divide(counts, total, out=np.zeros_like(counts), where=total > 0)
+
+
+def superpixel_features(f: ImageFeatures, params: SegmentationParams,
+                        centroids: NDArray[np.float32], colours: NDArray[np.float32] | None
+                        ) -> NDArray[np.float64]:
+    """(K, D) feature of each superpixel (:class:`SegmentationParams` says which parts).
+
+    Its ``N``-neighbour word histogram (4.2.1), then its own word histogram and its
+    colour-word histogram where ``params`` switches them on (each L1-normalised, side by side,
+    divided by their number).
+    """
+    counts = f.word_counts(centroids)
+    parts = [neighbour_histograms(counts, f.graph, params.neighbours)]
+    if params.own_histogram:
+        parts.append(_l1(counts))
+    if params.colour_words:
+        if colours is None:
+            raise ValidationError("model: colour_words is set but the colour dictionary is "
+                                  "missing")
+        parts.append(_l1(f.colour_counts(colours)))
+    return parts[0] if len(parts) == 1 else np.hstack(parts) / len(parts)
+
+
+def _training_rows(t: NDArray[np.bool_], graph: SuperpixelGraph, svm: SvmParams,
+                   rng: np.random.Generator) -> list[tuple[NDArray[np.int64], bool]]:
+    """The superpixels of one image that train the SVM, with their label.
+
+    ``per_image // 2`` fruit and as many non-fruit superpixels (fewer where an image has
+    fewer), drawn without replacement; with ``near_fraction`` that share of the non-fruit ones
+    comes from those within ``near_hops`` of fruit.
+    """
+    half = svm.per_image // 2
+    if svm.near_fraction == 0:
+        pools = [(np.flatnonzero(t), half, True), (np.flatnonzero(~t), half, False)]
+    else:
+        near = (graph.within_hops(svm.near_hops).astype(np.float64)
+                @ t.astype(np.float64)) > 0
+        n_near = int(round(half * svm.near_fraction))
+        pools = [(np.flatnonzero(t), half, True), (np.flatnonzero(~t & near), n_near, False),
+                 (np.flatnonzero(~t & ~near), half - n_near, False)]
+    out = []
+    for idx, n, want in pools:
+        if idx.size and n:
+            out.append((rng.choice(idx, size=min(n, idx.size), replace=False), want))
+    return out
 
 
 def majority_labels(labels: NDArray[np.int32], mask: NDArray[np.bool_], n: int
@@ -370,6 +487,8 @@ class DenseSegmenter:
     def __init__(self, params: SegmentationParams | None = None) -> None:
         self.params = params or SegmentationParams()
         self.centroids: NDArray[np.float32] | None = None
+        #: CIELAB colour words (``colour_words`` x 3), when the parameters use them
+        self.colours: NDArray[np.float32] | None = None
         self.svm: _Svm | None = None
         self.crf_weight: float = 0.0
         self.training: dict = {}
@@ -397,19 +516,17 @@ class DenseSegmenter:
             report(i + 1, len(images), "training features")
         self.centroids = self.centroids if self.centroids is not None else \
             train_dictionary(feats, p.words, p.dictionary_descriptors, rng)
-        xs, ys, hists, truths = [], [], [], []
+        if p.colour_words and self.colours is None:
+            self.colours = train_colour_dictionary(feats, p.colour_words,
+                                                   p.colour_descriptors, rng)
+        xs, ys, hists = [], [], []
         for f, m in zip(feats, masks):
-            h = neighbour_histograms(f.word_counts(self.centroids), f.graph, p.neighbours)
+            h = superpixel_features(f, p, self.centroids, self.colours)
             t = majority_labels(f.labels, np.asarray(m, bool), f.graph.n)
             hists.append(h)
-            truths.append(t)
-            half = p.svm.per_image // 2
-            for want in (True, False):
-                idx = np.flatnonzero(t == want)
-                if idx.size:
-                    pick = rng.choice(idx, size=min(half, idx.size), replace=False)
-                    xs.append(h[pick])
-                    ys.append(np.full(len(pick), want))
+            for pick, want in _training_rows(t, f.graph, p.svm, rng):
+                xs.append(h[pick])
+                ys.append(np.full(len(pick), want))
         x, y = np.concatenate(xs), np.concatenate(ys)
         self.svm = _fit_svm(x, y, p.svm, seed)
         report(1, 1, "svm")
@@ -440,8 +557,7 @@ class DenseSegmenter:
         check_rgb("rgb", rgb)
         p = self.params
         f = features or image_features(rgb, p)
-        h = neighbour_histograms(f.word_counts(self.centroids), f.graph, p.neighbours)
-        prob = self.svm.probability(h)
+        prob = self.svm.probability(superpixel_features(f, p, self.centroids, self.colours))
         svm_lab = prob > p.svm.threshold
         crf = p.use_crf if use_crf is None else use_crf
         lab = crf_labels(prob, f.graph, self.crf_weight, p.crf.min_probability) if crf \
@@ -460,9 +576,11 @@ class DenseSegmenter:
                       "intercept": self.svm.intercept, "prob_a": self.svm.prob_a,
                       "prob_b": self.svm.prob_b}, "crf_weight": self.crf_weight,
                   "training": self.training}
-        return save_npz_model(path, header, {"centroids": self.centroids,
-                                             "support": self.svm.support,
-                                             "dual": self.svm.dual})
+        arrays: dict[str, NDArray] = {"centroids": self.centroids,
+                                      "support": self.svm.support, "dual": self.svm.dual}
+        if self.colours is not None:
+            arrays["colour_centroids"] = self.colours
+        return save_npz_model(path, header, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> DenseSegmenter:
@@ -473,12 +591,22 @@ class DenseSegmenter:
             version=MODEL_VERSION, what="segmentation model written by testbed segment train")
         params = _params_from_dict(header["params"])
         c, s, d = arrays["centroids"], arrays["support"], arrays["dual"]
-        if c.shape != (params.words, 128) or s.ndim != 2 or s.shape[1] != params.words or \
+        dims = feature_size(params)
+        if c.shape != (params.words, 128) or s.ndim != 2 or s.shape[1] != dims or \
                 d.shape != (len(s),):
             raise ValidationError(f"{path}: inconsistent arrays (centroids {c.shape}, support "
-                                  f"{s.shape}, dual {d.shape}) for {params.words} words")
+                                  f"{s.shape}, dual {d.shape}) for {params.words} words and "
+                                  f"features of {dims}")
         m = cls(params)
         m.centroids = c.astype(np.float32)
+        if params.colour_words:
+            _, extra = load_npz_model(path, ("colour_centroids",), model_format=MODEL_FORMAT,
+                                      version=MODEL_VERSION, what="segmentation model")
+            if extra["colour_centroids"].shape != (params.colour_words, 3):
+                raise ValidationError(f"{path}: colour_centroids of shape "
+                                      f"{extra['colour_centroids'].shape}, expected "
+                                      f"({params.colour_words}, 3)")
+            m.colours = extra["colour_centroids"].astype(np.float32)
         sv = header["svm"]
         m.svm = _Svm(coerce_enum(f"{path}: svm.kernel", sv["kernel"], SvmKernel),
                      float(sv["gamma"]), s, d, float(sv["intercept"]),
@@ -486,6 +614,30 @@ class DenseSegmenter:
         m.crf_weight = float(header["crf_weight"])
         m.training = header.get("training", {})
         return m
+
+
+def feature_size(params: SegmentationParams) -> int:
+    """Length of :func:`superpixel_features`' rows under ``params``."""
+    return params.words * (2 if params.own_histogram else 1) + params.colour_words
+
+
+def train_colour_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
+                            rng: np.random.Generator) -> NDArray[np.float32]:
+    """k-means (mini-batch) CIELAB colour words of ``count`` pixels drawn over all images."""
+    from sklearn.cluster import MiniBatchKMeans
+
+    sizes = np.array([f.labels.size for f in feats])
+    if int(sizes.sum()) < words:
+        raise ValidationError(f"training: {int(sizes.sum())} pixels, fewer than {words} "
+                              "colour words")
+    share = np.maximum(1, np.round(count * sizes / sizes.sum()).astype(np.int64))
+    sample = np.concatenate([
+        f.lab_pixels()[rng.choice(f.labels.size, size=min(int(n), f.labels.size),
+                                  replace=False)] for f, n in zip(feats, share)])
+    km = MiniBatchKMeans(n_clusters=words, batch_size=4096, n_init=3, max_iter=50,
+                         random_state=int(rng.integers(2**31 - 1)))
+    km.fit(sample)
+    return km.cluster_centers_.astype(np.float32)
 
 
 def train_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
@@ -520,7 +672,10 @@ def _params_from_dict(d: dict) -> SegmentationParams:
             sift=DenseSiftParams(**d["sift"]),
             svm=SvmParams(**_tuples(d["svm"])),
             crf=CrfParams(**_tuples(d["crf"])),
-            **{k: d[k] for k in ("words", "dictionary_descriptors", "neighbours", "use_crf")})
+            **{k: d[k] for k in ("words", "dictionary_descriptors", "neighbours", "use_crf")},
+            # our additions: absent from models written before them (the chapter's: off)
+            **{k: d[k] for k in ("own_histogram", "colour_words", "colour_descriptors")
+               if k in d})
     except (KeyError, TypeError) as exc:
         raise ValidationError(f"model parameters: {exc}") from None
 

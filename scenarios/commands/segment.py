@@ -21,7 +21,12 @@ import cv2
 import numpy as np
 
 from algorithms.model_files import npz_model_format
-from algorithms.segmentation.dense import MODEL_FORMAT, DenseSegmenter, SegmentationParams
+from algorithms.segmentation.dense import (
+    MODEL_FORMAT,
+    DenseSegmenter,
+    SegmentationParams,
+    real_image_params,
+)
 from algorithms.segmentation.metrics import score_frames
 from recordings.atomic import write_text_atomic
 from recordings.errors import RecordingFormatError
@@ -51,11 +56,18 @@ class SegmentTrainConfig:
     Attributes
     ----------
     segmentation : SegmentationParams
-        The method of 4.2 with its defaults (quick-shift, N = 2, CRF).
+        The method of 4.2 (quick-shift, N = 2, CRF) with our additions for real images
+        (:func:`algorithms.segmentation.dense.real_image_params`: own histogram, colour words,
+        non-fruit samples near fruit); ``--set segmentation.own_histogram=false --set
+        segmentation.colour_words=0 --set segmentation.svm.near_fraction=0`` is 4.2 exactly.
     seed : int
         Seed of the dictionary's k-means and the SVM's sampling.
     max_side : int or None
-        Downscale images whose longer side exceeds this (and predict at the same size).
+        Downscale images whose longer side exceeds this; the model remembers it and
+        ``segment predict`` downscales the same way. 720 (the chapter's 720x480 frames): the
+        superpixel sizes (4.2.3's kernel 2, distance 6) and the 12-pixel SIFT descriptor were
+        set for frames of that size; native 970x605 pineapple frames gained 0.1 point of
+        accuracy for 1.8 times the time (``real_image_params``' choice). None: native size.
     label_format : str
         With fruit labels instead of masks (``--labels``): their format
         (:data:`recordings.fruit_labels.FORMATS`; "auto" tells them apart).
@@ -64,9 +76,9 @@ class SegmentTrainConfig:
         image's other labels).
     """
 
-    segmentation: SegmentationParams = field(default_factory=SegmentationParams)
+    segmentation: SegmentationParams = field(default_factory=real_image_params)
     seed: int = 0
-    max_side: int | None = None
+    max_side: int | None = 720
     label_format: str = "auto"
     fruit_size_px: float | None = None
 
@@ -197,6 +209,7 @@ def train_files(images: str | Path, masks: str | Path | None, out: str | Path,
         ms.append(m)
     t0 = time.perf_counter()
     seg = DenseSegmenter(config.segmentation).fit(rgbs, ms, seed=config.seed, progress=progress)
+    seg.training["max_side"] = config.max_side  # segment predict's default
     path = seg.save(out)
     return TrainResult(Path(path), len(rgbs), time.perf_counter() - t0, dict(seg.training),
                        skipped, weak)
@@ -229,12 +242,16 @@ def predict_files(model: str | Path, images: Sequence[str | Path], out: str | Pa
                   skip_bad: bool = False, progress: Progress | None = None) -> PredictResult:
     """Segment image files (or folders of them) with a saved model.
 
-    A corrupt image (or its missing truth mask) stops the command with an error naming it;
-    with ``skip_bad`` it is left out and listed in ``summary.json``.
+    Images are downscaled as the model's training images were (``max_side`` None: the
+    model's own, from ``segment train --max-side``; a model that says nothing keeps the
+    native size). A corrupt image (or its missing truth mask) stops the command with an
+    error naming it; with ``skip_bad`` it is left out and listed in ``summary.json``.
     """
     if max_side is not None and (isinstance(max_side, bool) or max_side < 16):
         raise ConfigError(f"--max-side: expected at least 16 pixels, got {max_side}")
     seg = DenseSegmenter.load(model)
+    if max_side is None:
+        max_side = seg.training.get("max_side")
     files = image_files(images)
     truth = MaskSource(masks) if masks is not None else None
     with output_folder(out, "segment predict", inputs=[model, *images, masks]) as tmp:

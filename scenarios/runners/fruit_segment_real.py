@@ -4,10 +4,14 @@ Each labelled real set (default: the shared conveyor pineapples with their VIA p
 ACFR apples with their per-pixel label images, the MangoNet day trees with their masks;
 ``../shared/data/fruit/MANIFEST.md``) is split into ``folds`` interleaved folds by file name
 (image ``i`` of the sorted list is in fold ``i mod k``: fixed, so that every run scores the same
-images). For each fold the segmenter (:class:`algorithms.segmentation.dense.DenseSegmenter`,
-4.2 with the configured parameters) and the chapter's colour baseline (Fig. 4.1's CIELAB
-back-projection) are trained on the other folds and predict the fold's images, which neither
-saw. Images whose longer side exceeds ``max_side`` are downscaled first (and their masks with
+images). For each fold the segmenter (:class:`algorithms.segmentation.dense.DenseSegmenter`)
+with the chapter's parameters (``dense``, 4.2), the same with our additions for real images
+(``dense_real``: :func:`algorithms.segmentation.dense.real_image_params`, the settings
+``testbed segment train`` uses) and the chapter's colour baseline (Fig. 4.1's CIELAB
+back-projection) are trained on the other folds and predict the fold's images, which none of
+them saw. The additions were chosen on the pineapples ``i mod 4`` in {0, 1, 2}; the figures on
+the pineapples ``i mod 4 = 3`` (``untouched``), never scored while choosing, are reported
+apart. Images whose longer side exceeds ``max_side`` are downscaled first (and their masks with
 them), as ``testbed segment train --max-side`` does.
 
 The figures are Table 4.1's: pixel accuracy, hit rate (a fruit is hit when most of its pixels
@@ -26,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from algorithms.checks import NON_NEGATIVE_INT, POSITIVE_INT, UNIT, validated
-from algorithms.segmentation.dense import SegmentationParams
+from algorithms.segmentation.dense import SegmentationParams, real_image_params
 from scenarios.config import ConfigError
 from scenarios.runner import RunContext, RunOutcome
 
@@ -89,7 +93,14 @@ class FruitSegmentRealConfig:
     ----------
     sets : list of RealSegmentSet
     segmentation : SegmentationParams
-        4.2's method with its defaults (quick-shift, N = 2, CRF).
+        4.2's method with its defaults (quick-shift, N = 2, CRF): method ``dense``.
+    real_segmentation : SegmentationParams or None
+        Method ``dense_real``: 4.2 with our additions for real images
+        (:func:`~algorithms.segmentation.dense.real_image_params`); None leaves it out. Its
+        superpixels and dense SIFT must be those of ``segmentation`` (the two share them).
+    untouched : list of int
+        ``[k, r]``: the images ``i mod k = r`` of a pineapple set were never scored while the
+        additions were chosen; their figures are reported apart (``[]``: none).
     max_side : int
         Longer side the images are downscaled to (720: the chapter's 720 x 480 frames).
     max_images : int
@@ -105,6 +116,8 @@ class FruitSegmentRealConfig:
 
     sets: list[RealSegmentSet] = field(default_factory=_shared_sets)
     segmentation: SegmentationParams = field(default_factory=_segmentation)
+    real_segmentation: SegmentationParams | None = field(default_factory=real_image_params)
+    untouched: list[int] = field(default_factory=lambda: [4, 3])
     max_side: int = 720
     max_images: int = 0
     baseline: bool = True
@@ -116,12 +129,21 @@ class FruitSegmentRealConfig:
         names = [s.name for s in self.sets]
         if len(set(names)) != len(names) or not names:
             raise ConfigError(f"sets: expected distinct names, got {names}")
+        r = self.real_segmentation
+        if r is not None and (r.superpixels != self.segmentation.superpixels
+                              or r.sift != self.segmentation.sift):
+            raise ConfigError("real_segmentation: its superpixels and sift must equal "
+                              "segmentation's (the two methods share them)")
+        if self.untouched and not (len(self.untouched) == 2
+                                   and 0 <= self.untouched[1] < self.untouched[0]):
+            raise ConfigError(f"untouched: expected [k, r] with 0 <= r < k, or [], got "
+                              f"{self.untouched}")
 
 
 def _fold_job(job: tuple[str, int]) -> dict:
     """Train on the other folds of one set, predict the fold."""
     from algorithms.segmentation.baselines import ColorBackprojection
-    from algorithms.segmentation.dense import DenseSegmenter
+    from algorithms.segmentation.dense import DenseSegmenter, image_features
     from scenarios.parallel import shared
 
     data = shared()
@@ -133,12 +155,17 @@ def _fold_job(job: tuple[str, int]) -> dict:
     train = [i for i in range(len(d["rgb"])) if i % k != fold]
     test = [i for i in range(len(d["rgb"])) if i % k == fold]
     t0 = time.perf_counter()
-    seg = DenseSegmenter(config.segmentation).fit([d["rgb"][i] for i in train],
-                                                  [d["mask"][i] for i in train],
-                                                  seed=data["seed"] + fold)
+    feats = [image_features(d["rgb"][i], config.segmentation) for i in train]
+    methods: dict[str, Any] = {}
+    for name, params in (("dense", config.segmentation),
+                         ("dense_real", config.real_segmentation)):
+        if params is not None:
+            seg = DenseSegmenter(params).fit([d["rgb"][i] for i in train],
+                                             [d["mask"][i] for i in train],
+                                             seed=data["seed"] + fold, features=feats)
+            methods[name] = lambda rgb, seg=seg: seg.predict(rgb).mask
     out: dict[str, Any] = {"job": job, "train_s": time.perf_counter() - t0, "pred": {},
                            "seconds": {}}
-    methods: dict[str, Any] = {"dense": lambda rgb: seg.predict(rgb).mask}
     if config.baseline:
         col = ColorBackprojection().fit([d["rgb"][i] for i in train],
                                         [d["mask"][i] for i in train])
@@ -214,27 +241,44 @@ def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
         idx = list(range(len(d["rgb"])))
         entry: dict[str, Any] = {"fruit": spec.fruit, "images": len(idx), "folds": spec.folds,
                                  "size": list(d["rgb"][0].shape[:2]), "methods": {}}
+        untouched = [i for i in idx if config.untouched and spec.fruit == "pineapple"
+                     and i % config.untouched[0] == config.untouched[1]]
+        if untouched:
+            entry["untouched"] = {"images": [d["names"][i] for i in untouched], "methods": {}}
         for m, by_i in preds[name].items():
-            s = score_frames([by_i[i] for i in idx], [d["mask"][i] for i in idx])
-            entry["methods"][m] = {
-                "pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
-                "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
-                "iou": s.iou, "fruits": s.fruits}
+            entry["methods"][m] = _scores(score_frames, [by_i[i] for i in idx],
+                                          [d["mask"][i] for i in idx])
+            if untouched:
+                entry["untouched"]["methods"][m] = _scores(
+                    score_frames, [by_i[i] for i in untouched],
+                    [d["mask"][i] for i in untouched])
             ctx.timings[f"{name}_{m}_s_per_frame"] = float(np.median(seconds[name][m]))
         metrics["sets"][name] = entry
     goals = {}
     pine = [e for e in metrics["sets"].values() if e["fruit"] == "pineapple"]
-    if pine and "dense" in pine[0]["methods"]:
-        st = pine[0]["methods"]["dense"]
+    best = next((m for m in ("dense_real", "dense") if pine and m in pine[0]["methods"]), None)
+    if best is not None:
+        st = pine[0].get("untouched", pine[0])["methods"][best]
         goals = {"pineapple_accuracy": {"bar": config.goal_accuracy,
                                         "value": st["pixel_accuracy"],
                                         "ok": bool(st["pixel_accuracy"] >= config.goal_accuracy)},
                  "pineapple_false_alarm": {
                      "bar": config.goal_false_alarm, "value": st["false_alarm_rate"],
                      "ok": bool(st["false_alarm_rate"] <= config.goal_false_alarm)}}
+        for g in goals.values():
+            g["method"] = best
+            g["images"] = "untouched" if "untouched" in pine[0] else "all"
     metrics["goals"] = goals
     return RunOutcome(metrics, _report(metrics, ctx.timings), [],
                       passed=all(g["ok"] for g in goals.values()) if goals else None)
+
+
+def _scores(score_frames: Any, preds: list[np.ndarray], masks: list[np.ndarray]
+            ) -> dict[str, Any]:
+    s = score_frames(preds, masks)
+    return {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
+            "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
+            "iou": s.iou, "fruits": s.fruits}
 
 
 def _pct(v: float) -> str:
@@ -245,22 +289,35 @@ def _report(metrics: dict, timings: dict[str, float]) -> str:
     lines = ["## Segmentation on real labelled images", "",
              "k-fold by file name: each image is predicted by models trained on the other folds "
              "only (the folds are listed in `metrics.json` under `folds`). `dense`: chapter 4's "
-             "method (4.2); `colour`: Fig. 4.1's CIELAB back-projection baseline. The simulated "
+             "method (4.2); `dense_real`: the same with our additions for real images (own "
+             "histogram, colour words, non-fruit training samples near fruit; "
+             "`real_image_params`), what `testbed segment train` uses; `colour`: Fig. 4.1's "
+             "CIELAB back-projection baseline. The simulated "
              "figure of the same method is Table 4.1 of `field-mature-rows` "
              "(docs/results/segmentation.md).", "",
              "| set | fruit | images (folds) | size | method | pixel accuracy % | hits % | "
              "misses % | false alarms % | IoU | s per frame |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, e in metrics["sets"].items():
-        for m, st in e["methods"].items():
-            lines.append(f"| {name} | {e['fruit']} | {e['images']} ({e['folds']}) | "
-                         f"{e['size'][1]}x{e['size'][0]} | {m} | {_pct(st['pixel_accuracy'])} | "
-                         f"{_pct(st['hit_rate'])} | {_pct(st['miss_rate'])} | "
-                         f"{_pct(st['false_alarm_rate'])} | {st['iou']:.3f} | "
-                         f"{timings[f'{name}_{m}_s_per_frame']:.2f} |")
+        rows = [("", e["images"], e["methods"])]
+        if "untouched" in e:
+            rows.append((" (untouched)", len(e["untouched"]["images"]),
+                         e["untouched"]["methods"]))
+        for label, n, methods in rows:
+            for m, st in methods.items():
+                lines.append(f"| {name}{label} | {e['fruit']} | {n} ({e['folds']}) | "
+                             f"{e['size'][1]}x{e['size'][0]} | {m} | "
+                             f"{_pct(st['pixel_accuracy'])} | {_pct(st['hit_rate'])} | "
+                             f"{_pct(st['miss_rate'])} | {_pct(st['false_alarm_rate'])} | "
+                             f"{st['iou']:.3f} | {timings[f'{name}_{m}_s_per_frame']:.2f} |")
+    if any("untouched" in e for e in metrics["sets"].values()):
+        lines += ["", "*(untouched)*: the images of the set never scored while the additions "
+                  "of `dense_real` were chosen (`untouched` in the configuration); the other "
+                  "rows include the images they were chosen on."]
     if metrics["goals"]:
-        lines += ["", "| goal | bar % | measured % | met |", "|---|---|---|---|"]
+        lines += ["", "| goal | method | images | bar % | measured % | met |",
+                  "|---|---|---|---|---|---|"]
         for k, g in metrics["goals"].items():
-            lines.append(f"| {k} | {_pct(g['bar'])} | {_pct(g['value'])} | "
-                         f"{'yes' if g['ok'] else 'no'} |")
+            lines.append(f"| {k} | {g['method']} | {g['images']} | {_pct(g['bar'])} | "
+                         f"{_pct(g['value'])} | {'yes' if g['ok'] else 'no'} |")
     return "\n".join(lines) + "\n"

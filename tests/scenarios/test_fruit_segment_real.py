@@ -27,7 +27,10 @@ def test_every_image_is_predicted_once_by_a_model_that_never_saw_it(tmp_path):
     folder, outcome = run_scenario(
         resolve("fruit-segment-real"), seed=2, out_dir=tmp_path / "run",
         overrides=[f"sets={sets}", "segmentation.neighbours=0", "workers=2",
-                   "segmentation.dictionary_descriptors=20000", "segmentation.words=20"])
+                   "segmentation.dictionary_descriptors=20000", "segmentation.words=20",
+                   "real_segmentation.neighbours=0", "real_segmentation.words=20",
+                   "real_segmentation.dictionary_descriptors=20000",
+                   "real_segmentation.colour_words=8"])
     m = json.loads((folder / "metrics.json").read_text())
     folds = m["folds"]["gen"]
     assert sorted(f["fold"] for f in folds) == [0, 1]
@@ -35,7 +38,15 @@ def test_every_image_is_predicted_once_by_a_model_that_never_saw_it(tmp_path):
     for f in folds:
         assert not set(f["scored"]) & set(f["trained_on"])
     st = m["sets"]["gen"]["methods"]
-    assert set(st) == {"dense", "colour"}
+    assert set(st) == {"dense", "dense_real", "colour"}
     assert st["dense"]["pixel_accuracy"] > 0.8  # as segment train/predict on these scenes
-    assert m["goals"]["pineapple_accuracy"]["value"] == st["dense"]["pixel_accuracy"]
-    assert "| gen | pineapple | 4 (2) |" in (folder / "report.md").read_text()
+    assert st["dense_real"]["pixel_accuracy"] > 0.8
+    # image i mod 4 = 3 was never used to choose the additions: the goals are scored on it
+    untouched = m["sets"]["gen"]["untouched"]
+    assert untouched["images"] == ["f3.png"]
+    goal = m["goals"]["pineapple_accuracy"]
+    assert (goal["method"], goal["images"]) == ("dense_real", "untouched")
+    assert goal["value"] == untouched["methods"]["dense_real"]["pixel_accuracy"]
+    report = (folder / "report.md").read_text()
+    assert "| gen | pineapple | 4 (2) |" in report
+    assert "| gen (untouched) | pineapple | 1 (2) |" in report

@@ -50,7 +50,10 @@ SMALL = {
                          "sim_validation_images=0", "workers=1"],
     # + image and mask folders written by _masked_images
     "fruit_segment_real": ["segmentation.neighbours=0", "segmentation.words=20",
-                           "segmentation.dictionary_descriptors=20000", "workers=1"],
+                           "segmentation.dictionary_descriptors=20000", "workers=1",
+                           "real_segmentation.words=20",
+                           "real_segmentation.dictionary_descriptors=20000",
+                           "real_segmentation.colour_words=8"],
     "field_mock": ["frames=6", "camera.width=160", "camera.height=120",
                    "reconstruction.masks=truth", "reconstruction.pipeline.min_mask_px=20",
                    "reconstruction.pipeline.model_frame_stride=1",

@@ -118,3 +118,24 @@ def test_train_on_box_labels_is_weak_and_still_segments(folders, capsys):
         main(["segment", "train", "--images", str(folders / "train"), "--labels",
               str(folders / "train_yolo"), "--masks", str(folders / "train_m"), "--out",
               str(folders / "m2.npz")])
+
+
+def test_predict_downscales_as_the_model_was_trained(folders, capsys):
+    model = folders / "model.npz"
+    assert main(["segment", "train", "--images", str(folders / "train"), "--masks",
+                 str(folders / "train_m"), "--out", str(model), "--neighbours", "0",
+                 "--max-side", "96"]) == 0
+    out = folders / "pred"
+    assert main(["segment", "predict", str(model), str(folders / "test" / "t0.jpg"),
+                 "--out", str(out), "--masks", str(folders / "test_m")]) == 0
+    mask = cv2.imread(str(out / "t0_mask.png"), cv2.IMREAD_GRAYSCALE)
+    assert mask.shape == (72, 96)  # 96x128 frames at the model's 96 px
+    native = folders / "pred_native"
+    assert main(["segment", "predict", str(model), str(folders / "test" / "t0.jpg"),
+                 "--out", str(native), "--max-side", "128"]) == 0
+    assert cv2.imread(str(native / "t0_mask.png"), cv2.IMREAD_GRAYSCALE).shape == (96, 128)
+    capsys.readouterr()
+    assert main(["segment", "train", "--show-config", "--images", "x", "--masks", "y",
+                 "--out", "z"]) == 0
+    shown = capsys.readouterr().out
+    assert "own_histogram: true" in shown and "max_side: 720" in shown

@@ -1,5 +1,7 @@
 """Dense segmentation on small synthetic images: same colour, different texture."""
 
+from dataclasses import asdict
+
 import cv2
 import numpy as np
 import pytest
@@ -11,9 +13,14 @@ from algorithms.segmentation.dense import (
     DenseSegmenter,
     SegmentationParams,
     SvmParams,
+    _params_from_dict,
+    _training_rows,
     crf_labels,
+    feature_size,
     image_features,
     neighbour_histograms,
+    real_image_params,
+    superpixel_features,
 )
 from algorithms.segmentation.metrics import score_frames
 from algorithms.segmentation.superpixels import (
@@ -130,6 +137,79 @@ def test_texture_decides_where_colour_fails(tmp_path):
         DenseSegmenter.load(bad)
     with pytest.raises(ValidationError, match="no such model file"):
         DenseSegmenter.load(tmp_path / "none.npz")
+
+
+def gapped(seed):
+    """Two fruit with a dark, flat shadow between them (outside the truth), as on a belt."""
+    img, mask = textured(seed, ((40, 48), (88, 48)))
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:H, 0:W]
+    shadow = ~mask & (np.abs(xx - 64) < 14) & (np.abs(yy - 52) < 18)
+    img[shadow] = np.clip(rng.normal(25, 3, (shadow.sum(), 3)), 0, 255).astype(np.uint8)
+    return img, mask, shadow
+
+
+def test_own_histogram_keeps_the_shadow_between_fruit_out():
+    train = [gapped(s) for s in range(6)]
+    test = [gapped(100 + s) for s in range(3)]
+    shadow_as_fruit = {}
+    for own in (False, True):
+        seg = DenseSegmenter(small_params(own_histogram=own)).fit(
+            [a for a, _, _ in train], [b for _, b, _ in train], seed=0)
+        pred = [seg.predict(a).mask for a, _, _ in test]
+        assert score_frames(pred, [b for _, b, _ in test]).hit_rate == 1.0
+        shadow_as_fruit[own] = np.mean([(p & sh).sum() / sh.sum()
+                                        for p, (_, _, sh) in zip(pred, test)])
+    # the neighbourhood histogram alone sees the fruit around the shadow (0.73 of it fruit)
+    assert shadow_as_fruit[True] < shadow_as_fruit[False] - 0.1, shadow_as_fruit
+
+
+def test_additions_features_model_file_and_old_models(tmp_path):
+    p = small_params(own_histogram=True, colour_words=6, colour_descriptors=3000,
+                     neighbours=1)
+    assert feature_size(p) == 2 * 20 + 6
+    train = [textured(s) for s in range(4)]
+    seg = DenseSegmenter(p).fit(*zip(*train), seed=0)
+    assert seg.colours.shape == (6, 3) and seg.svm.support.shape[1] == 46
+    f = image_features(train[0][0], p)
+    x = superpixel_features(f, p, seg.centroids, seg.colours)
+    # three L1 parts side by side, each a third of the whole
+    np.testing.assert_allclose(x[:, :20].sum(1), 1 / 3)
+    np.testing.assert_allclose(x[:, 40:].sum(1), 1 / 3)
+    again = DenseSegmenter.load(seg.save(tmp_path / "m.npz"))
+    np.testing.assert_array_equal(again.colours, seg.colours)
+    r1, r2 = seg.predict(train[0][0]), again.predict(train[0][0])
+    assert np.array_equal(r1.mask, r2.mask) and np.allclose(r1.confidence, r2.confidence)
+    # a model written before the additions reads as the chapter's
+    chapter = SegmentationParams()
+    header = {k: v for k, v in asdict(chapter).items()
+              if k not in ("own_histogram", "colour_words", "colour_descriptors")}
+    del header["svm"]["near_fraction"], header["svm"]["near_hops"]
+    assert _params_from_dict(header) == chapter
+    real = real_image_params()
+    assert real.own_histogram and real.colour_words == 32 and real.svm.near_fraction == 1.0
+    assert (real.words, real.neighbours, real.superpixels) == (100, 2, chapter.superpixels)
+    with pytest.raises(ValidationError, match="colour_words: expected 0"):
+        SegmentationParams(colour_words=1)
+    with pytest.raises(ValidationError, match="near_fraction"):
+        SvmParams(near_fraction=1.5)
+
+
+def test_near_negatives_come_from_around_the_fruit():
+    img, m = textured(0)
+    f = image_features(img, small_params())
+    t = np.bincount(f.labels.ravel(), m.ravel(), minlength=f.graph.n) * 2 > \
+        np.bincount(f.labels.ravel(), minlength=f.graph.n)
+    near = (f.graph.within_hops(2).astype(float) @ t.astype(float)) > 0
+    rows = _training_rows(t, f.graph, SvmParams(per_image=40, near_fraction=1.0),
+                          np.random.default_rng(0))
+    fruit = np.concatenate([i for i, want in rows if want])
+    other = np.concatenate([i for i, want in rows if not want])
+    assert t[fruit].all() and not t[other].any()
+    assert near[other].all() and len(other) == min(20, int((near & ~t).sum()))
+    # the chapter's draw: any non-fruit superpixel
+    rows = _training_rows(t, f.graph, SvmParams(per_image=40), np.random.default_rng(0))
+    assert len(np.concatenate([i for i, want in rows if not want])) == 20
 
 
 def _closing(mask, size):
