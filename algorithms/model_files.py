@@ -62,10 +62,12 @@ def npz_model_format(path: str | os.PathLike[str]) -> str | None:
 
 
 def load_npz_model(path: str | os.PathLike[str], names: Sequence[str], *, model_format: str,
-                   version: int, what: str) -> tuple[dict, dict[str, NDArray]]:
+                   version: int, what: str, optional: Sequence[str] = ()
+                   ) -> tuple[dict, dict[str, NDArray]]:
     """Read a file written by :func:`save_npz_model`: its header and the arrays ``names``.
 
-    ``what`` completes the message for a file that is not such a model ("not a {what}").
+    ``optional`` names arrays returned only where the file holds them. ``what`` completes the
+    message for a file that is not such a model ("not a {what}").
     """
     path = Path(path)
     if path.is_dir():
@@ -76,6 +78,7 @@ def load_npz_model(path: str | os.PathLike[str], names: Sequence[str], *, model_
         with np.load(path, allow_pickle=False) as z:
             header = json.loads(str(z["header"]))
             arrays = {k: z[k] for k in names}
+            arrays.update({k: z[k] for k in optional if k in z.files})
     except FileNotFoundError:
         raise ValidationError(f"{path}: no such model file") from None
     except KeyError as exc:

@@ -41,8 +41,7 @@ from algorithms.segmentation.superpixels import (
 __all__ = ["MODEL_FORMAT", "MODEL_VERSION", "CrfParams", "DenseSegmenter", "ImageFeatures",
            "SegmentationParams", "SegmentationResult", "SvmKernel", "SvmParams", "crf_labels",
            "feature_size", "image_features", "neighbour_histograms", "real_image_params",
-           "superpixel_features",
-           "train_colour_dictionary"]
+           "superpixel_features", "train_colour_dictionary"]
 
 #: what a model file says it is, and the version of its layout
 MODEL_FORMAT = "vismon-dense-segmenter"
@@ -237,26 +236,29 @@ class ImageFeatures:
         """
         key = (centroids.shape, centroids.tobytes())
         if key not in self._counts:
-            words = assign_words(self.descriptors, centroids)
-            v = len(centroids)
-            counts = np.bincount(self.owner * v + words, minlength=self.graph.n * v)
-            self._counts[key] = counts.reshape(self.graph.n, v).astype(np.float64)
+            self._counts[key] = _counts_per_superpixel(
+                self.owner, assign_words(self.descriptors, centroids), self.graph.n,
+                len(centroids))
         return self._counts[key]
 
     def colour_counts(self, colours: NDArray[np.float32]) -> NDArray[np.float64]:
         """(K, C) counts of each CIELAB colour word among the pixels of each superpixel."""
         key = ("colour", colours.shape, colours.tobytes())
         if key not in self._counts:
-            words = assign_words(self.lab_pixels(), colours)
-            v = len(colours)
-            counts = np.bincount(self.labels.ravel().astype(np.int64) * v + words,
-                                 minlength=self.graph.n * v)
-            self._counts[key] = counts.reshape(self.graph.n, v).astype(np.float64)
+            self._counts[key] = _counts_per_superpixel(
+                self.labels.ravel().astype(np.int64), assign_words(self.lab_pixels(), colours),
+                self.graph.n, len(colours))
         return self._counts[key]
 
     def lab_pixels(self) -> NDArray[np.float32]:
         """(H * W, 3) float32 CIELAB of the pixels, in raster order."""
         return skimage_lab_from_rgb(self.rgb).reshape(-1, 3).astype(np.float32)
+
+
+def _counts_per_superpixel(owner: NDArray[np.int64], words: NDArray[np.int64], n: int, v: int
+                           ) -> NDArray[np.float64]:
+    """(n, v) float64: how often each of ``v`` words occurs in each of ``n`` superpixels."""
+    return np.bincount(owner * v + words, minlength=n * v).reshape(n, v).astype(np.float64)
 
 
 def image_features(rgb: NDArray[np.uint8], params: SegmentationParams) -> ImageFeatures:
@@ -588,7 +590,8 @@ class DenseSegmenter:
         path = Path(path)
         header, arrays = load_npz_model(
             path, ("centroids", "support", "dual"), model_format=MODEL_FORMAT,
-            version=MODEL_VERSION, what="segmentation model written by testbed segment train")
+            version=MODEL_VERSION, what="segmentation model written by testbed segment train",
+            optional=("colour_centroids",))
         params = _params_from_dict(header["params"])
         c, s, d = arrays["centroids"], arrays["support"], arrays["dual"]
         dims = feature_size(params)
@@ -600,13 +603,12 @@ class DenseSegmenter:
         m = cls(params)
         m.centroids = c.astype(np.float32)
         if params.colour_words:
-            _, extra = load_npz_model(path, ("colour_centroids",), model_format=MODEL_FORMAT,
-                                      version=MODEL_VERSION, what="segmentation model")
-            if extra["colour_centroids"].shape != (params.colour_words, 3):
+            colours = arrays.get("colour_centroids")
+            if colours is None or colours.shape != (params.colour_words, 3):
                 raise ValidationError(f"{path}: colour_centroids of shape "
-                                      f"{extra['colour_centroids'].shape}, expected "
+                                      f"{getattr(colours, 'shape', None)}, expected "
                                       f"({params.colour_words}, 3)")
-            m.colours = extra["colour_centroids"].astype(np.float32)
+            m.colours = colours.astype(np.float32)
         sv = header["svm"]
         m.svm = _Svm(coerce_enum(f"{path}: svm.kernel", sv["kernel"], SvmKernel),
                      float(sv["gamma"]), s, d, float(sv["intercept"]),
@@ -624,8 +626,6 @@ def feature_size(params: SegmentationParams) -> int:
 def train_colour_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
                             rng: np.random.Generator) -> NDArray[np.float32]:
     """k-means (mini-batch) CIELAB colour words of ``count`` pixels drawn over all images."""
-    from sklearn.cluster import MiniBatchKMeans
-
     sizes = np.array([f.labels.size for f in feats])
     if int(sizes.sum()) < words:
         raise ValidationError(f"training: {int(sizes.sum())} pixels, fewer than {words} "
@@ -634,6 +634,14 @@ def train_colour_dictionary(feats: Sequence[ImageFeatures], words: int, count: i
     sample = np.concatenate([
         f.lab_pixels()[rng.choice(f.labels.size, size=min(int(n), f.labels.size),
                                   replace=False)] for f, n in zip(feats, share)])
+    return _kmeans_centres(sample, words, rng)
+
+
+def _kmeans_centres(sample: NDArray, words: int, rng: np.random.Generator
+                    ) -> NDArray[np.float32]:
+    """Mini-batch k-means centres of ``sample`` (its seed drawn from ``rng``)."""
+    from sklearn.cluster import MiniBatchKMeans
+
     km = MiniBatchKMeans(n_clusters=words, batch_size=4096, n_init=3, max_iter=50,
                          random_state=int(rng.integers(2**31 - 1)))
     km.fit(sample)
@@ -643,8 +651,6 @@ def train_colour_dictionary(feats: Sequence[ImageFeatures], words: int, count: i
 def train_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
                      rng: np.random.Generator) -> NDArray[np.float32]:
     """k-means (mini-batch) centroids of ``count`` descriptors drawn over all images."""
-    from sklearn.cluster import MiniBatchKMeans
-
     sizes = np.array([len(f.owner) for f in feats])
     total = int(sizes.sum())
     if total < words:
@@ -653,10 +659,7 @@ def train_dictionary(feats: Sequence[ImageFeatures], words: int, count: int,
     starts = np.concatenate([[0], np.cumsum(sizes)])
     sample = np.concatenate([f.descriptors[pick[(pick >= a) & (pick < b)] - a]
                              for f, a, b in zip(feats, starts[:-1], starts[1:])])
-    km = MiniBatchKMeans(n_clusters=words, batch_size=4096, n_init=3, max_iter=50,
-                         random_state=int(rng.integers(2**31 - 1)))
-    km.fit(sample)
-    return km.cluster_centers_.astype(np.float32)
+    return _kmeans_centres(sample, words, rng)
 
 
 def _tuples(fields: dict[str, Any]) -> dict[str, Any]:

@@ -277,3 +277,19 @@ def test_training_input_errors():
         DenseSegmenter(small_params()).fit([img], [m[:10]])
     with pytest.raises(ValidationError, match="not trained"):
         DenseSegmenter().predict(img)
+
+
+def test_a_model_using_colour_words_without_them_is_refused(tmp_path):
+    p = small_params(colour_words=6, colour_descriptors=3000)
+    seg = DenseSegmenter(p).fit(*zip(*[textured(s) for s in range(3)]), seed=0)
+    seg.colours = None
+    with pytest.raises(ValidationError, match="colour dictionary is missing"):
+        seg.predict(textured(5)[0])
+    path = tmp_path / "m.npz"
+    seg.colours = np.zeros((6, 3), np.float32)
+    seg.save(path)
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if k != "colour_centroids"}
+    np.savez(path, **arrays)
+    with pytest.raises(ValidationError, match=r"m.npz: colour_centroids of shape None"):
+        DenseSegmenter.load(path)
