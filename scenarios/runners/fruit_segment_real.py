@@ -209,7 +209,6 @@ def _load(spec: RealSegmentSet, config: FruitSegmentRealConfig) -> dict[str, Any
 
 def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
     """Read the sets, train and predict every fold, score, tabulate."""
-    from algorithms.segmentation.metrics import score_frames
     from scenarios.parallel import spawn_imap
 
     t0 = time.perf_counter()
@@ -246,12 +245,10 @@ def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
         if untouched:
             entry["untouched"] = {"images": [d["names"][i] for i in untouched], "methods": {}}
         for m, by_i in preds[name].items():
-            entry["methods"][m] = _scores(score_frames, [by_i[i] for i in idx],
-                                          [d["mask"][i] for i in idx])
+            entry["methods"][m] = _scores([by_i[i] for i in idx], [d["mask"][i] for i in idx])
             if untouched:
                 entry["untouched"]["methods"][m] = _scores(
-                    score_frames, [by_i[i] for i in untouched],
-                    [d["mask"][i] for i in untouched])
+                    [by_i[i] for i in untouched], [d["mask"][i] for i in untouched])
             ctx.timings[f"{name}_{m}_s_per_frame"] = float(np.median(seconds[name][m]))
         metrics["sets"][name] = entry
     goals = {}
@@ -273,8 +270,10 @@ def run(config: FruitSegmentRealConfig, ctx: RunContext) -> RunOutcome:
                       passed=all(g["ok"] for g in goals.values()) if goals else None)
 
 
-def _scores(score_frames: Any, preds: list[np.ndarray], masks: list[np.ndarray]
-            ) -> dict[str, Any]:
+def _scores(preds: list[np.ndarray], masks: list[np.ndarray]) -> dict[str, Any]:
+    """Table 4.1's figures of some predictions."""
+    from algorithms.segmentation.metrics import score_frames
+
     s = score_frames(preds, masks)
     return {"pixel_accuracy": s.pixel_accuracy, "hit_rate": s.hit_rate,
             "miss_rate": s.miss_rate, "false_alarm_rate": s.false_alarm_rate,
