@@ -226,11 +226,16 @@ def reconstruct(seq: RgbdSequence, out_dir: str | Path, config: ReconstructConfi
         TsdfVolume(config.fusion) if config.multi_resolution is None
         else MultiResolutionTsdf(config.fusion, config.multi_resolution))
     fused = list(range(0, n, config.fusion_stride))
+    model_idx = list(range(0, n, config.model_frame_stride))
+    # masks read for fusion that the fruit step needs again are kept for it, not read twice
+    kept: dict[int, NDArray[np.bool_] | None] = {}
     for j, i in enumerate(fused):
         f = seq.frame(i)
         if isinstance(volume, MultiResolutionTsdf):
             # the fruit at the finest voxel, where the frame has a mask
             fine = masks(i) if masks is not None else None
+            if masks is not None and i % config.model_frame_stride == 0:
+                kept[i] = fine
             if fine is not None and fine.shape != f.depth_m.shape:
                 fine = None               # named by the fruit step, which checks every mask
             volume.integrate(f.depth_m, f.rgb, k, poses[i], fine_mask=fine)
@@ -250,7 +255,6 @@ def reconstruct(seq: RgbdSequence, out_dir: str | Path, config: ReconstructConfi
     # 3. model-based frames -------------------------------------------------------------
     t0 = time.perf_counter()
     renderer = MeshRenderer(mesh)
-    model_idx = list(range(0, n, config.model_frame_stride))
     model: dict[int, RGBDFrame] = {}
     for j, i in enumerate(model_idx):
         rgb, depth = renderer.render(k, poses[i])
@@ -266,7 +270,12 @@ def reconstruct(seq: RgbdSequence, out_dir: str | Path, config: ReconstructConfi
     # 4. fruit ----------------------------------------------------------------------------
     if masks is not None:
         t0 = time.perf_counter()
-        fits = _fruit_fits(seq, model, poses, masks, config, progress, rng)
+        read = masks
+
+        def once(i: int) -> NDArray[np.bool_] | None:
+            return kept.pop(i) if i in kept else read(i)
+
+        fits = _fruit_fits(seq, model, poses, once, config, progress, rng)
         timings["fruit_s"] = time.perf_counter() - t0
         write_text_atomic(out / "fits.json", json.dumps(fits, indent=2) + "\n")
         metrics["fruit"] = fits

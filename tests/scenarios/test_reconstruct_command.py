@@ -152,3 +152,43 @@ def test_bad_folders_are_named(mock_recording, tmp_path, capsys):
     assert main(["reconstruct", str(rec), "--intrinsics", "1,2,3",
                  "--out", str(tmp_path / "o5")]) == 2
     assert "fx,fy,cx,cy" in capsys.readouterr().err
+
+
+def test_multi_resolution_reads_each_mask_once(shared_data, tmp_path, monkeypatch):
+    """Fusion's fine masks and the fruit step share one read of each frame's mask."""
+    import recordings.image_masks as image_masks
+    from scenarios.commands.reconstruct import ReconstructConfig, reconstruct_folder
+
+    src = (shared_data / "rgbd" / "iclnuim_aug_livingroom1_clean_211f_open3d"
+           / "reconstruction_system" / "livingroom1_clean_micro")
+    if not src.is_dir():
+        pytest.skip(f"{src} not found")
+    folder, masks = tmp_path / "scene", tmp_path / "masks"
+    for sub in ("image", "depth"):
+        (folder / sub).mkdir(parents=True)
+        for p in sorted((src / sub).iterdir())[:8]:
+            shutil.copy(p, folder / sub / p.name)
+    shutil.copy(src.parents[1] / "camera_primesense.json", folder / "camera.json")
+    masks.mkdir()
+    for p in sorted((folder / "image").iterdir()):
+        shape = cv2.imread(str(p)).shape[:2]
+        m = np.zeros(shape, bool)
+        m[200:260, 300:380] = True
+        write_mask_png(masks / f"{p.stem}.png", m)
+    reads: list[str] = []
+    real = image_masks.read_mask_for
+
+    def counted(folder_, stem, shape=None):
+        reads.append(stem)
+        return real(folder_, stem, shape)
+
+    monkeypatch.setattr(image_masks, "read_mask_for", counted)
+    from algorithms.reconstruction.fusion import FusionParams, MultiResolutionParams
+
+    config = ReconstructConfig(fusion=FusionParams(voxel_size_m=0.02),
+                               multi_resolution=MultiResolutionParams())
+    reconstruct_folder(folder, tmp_path / "out", masks=masks, config=config)
+    assert reads and len(reads) == len(set(reads)), reads
+    fusion = set(range(0, 8, config.fusion_stride))
+    fruit = set(range(0, 8, config.model_frame_stride))
+    assert len(reads) == len(fusion | fruit)
