@@ -5,7 +5,8 @@
 ``testbed demo`` runs the default scenario; ``testbed sweep NAME_OR_FILE`` runs a sweep of
 seeds x overrides x scenarios and ``testbed report SWEEP_DIR`` plots its metrics; ``testbed
 results DIR...`` writes each family's results page from finished runs. ``fire``, ``pursue``,
-``reconstruct``, ``segment`` and ``count`` run the algorithms on a user's own files.
+``reconstruct``, ``segment`` and ``count`` run the algorithms on a user's own files; ``rl
+train`` trains the PPO baseline of the pursuit environment.
 """
 
 from __future__ import annotations
@@ -388,6 +389,27 @@ def _cmd_count_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_rl_train(args: argparse.Namespace) -> int:
+    from scenarios.commands.rl import train_ppo
+
+    config = _command_config(args)
+    if args.show_config:
+        return _show_config(config)
+    progress, close = _progress_bar()
+    try:
+        r = train_ppo(config, args.out, force=args.force, progress=progress)
+    finally:
+        close()
+    m = r.meta
+    last = next((c["episode_reward_mean"] for c in reversed(m["learning_curve"])
+                 if c["episode_reward_mean"] is not None), None)
+    print(f"rl train: PPO, {m['timesteps']} steps in {m['train_wall_s']:.0f} s"
+          + (f", last mean episode reward {last:.1f}" if last is not None else "")
+          + f"; policy in {args.out}/policy.npz (fly it: testbed run pursuit-closed-loop-park "
+          f"--set flight.pursuer=learned --set flight.policy={args.out}/policy.npz)")
+    return 0
+
+
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
@@ -599,6 +621,19 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--skip-bad", action="store_true", help="leave out (and list) images that "
                    "cannot be read, instead of stopping")
     t.set_defaults(func=_cmd_segment)
+    s = sub.add_parser("rl", help="learning baselines for testbed/Pursuit-v0 (the rl extra)")
+    rl = s.add_subparsers(dest="rl_command", required=True)
+    t = rl.add_parser("train", help="train PPO on the box-sensor observation in the "
+                      "closed-loop scenarios' worlds; writes a policy for flight.pursuer=learned")
+    t.add_argument("--out", required=True, help="model folder to write: absent, or an earlier "
+                   "rl-train folder replaced with --force")
+    t.add_argument("--force", action="store_true", help="replace an earlier model at --out")
+    _add_config_options(t, "scenarios.commands.rl:PpoConfig", [
+        _Option("--timesteps", "timesteps", "environment steps in all"),
+        _Option("--seed", "seed", "PPO's and the training environments' seed"),
+        _Option("--n-envs", "n_envs", "environments stepped together"),
+        _Option("--subprocess", "subprocess", "one process per environment", const=True)])
+    t.set_defaults(func=_cmd_rl_train)
     s = sub.add_parser("sweep", help="run a sweep: scenarios x overrides x seeds")
     s.add_argument("sweep", help="sweep name (testbed list) or sweep YAML file")
     s.add_argument("--backend", help="local (a process pool, the default) or ray")

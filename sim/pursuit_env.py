@@ -6,14 +6,19 @@ camera image (``observation="image"``) or the box sensor's detection (``observat
 no rendering at all, the dissertation's own simulation, 3.3) and the latest navdata sample;
 action: the AR.Drone's four normalised commands (roll left +, pitch forward +, yaw rate left +,
 vertical speed up +). The reward keeps the target centred in the image at a chosen distance and
-charges control effort; each term is in ``info`` (``reward_centering + reward_distance +
-reward_control == reward``), beside the ground truth.
+charges control effort and crashes; each term is in ``info`` (``reward_centering +
+reward_distance + reward_control + reward_crash == reward``), beside the ground truth.
 
 Speed: only what the observation and the reward need is rendered. With image observations the
 truth box comes from geometry (the projected bounding cylinder and ray-cast occlusion) unless
 ``truth="labels"`` asks for the exact second render pass; the box mode renders nothing.
 :class:`Randomization` draws lighting, exposure, clothing, wind and navdata noise at each reset.
-The environment is spawn-safe, so ``gymnasium.make_vec("testbed/Pursuit-v0", n,
+For learning: ``path_kind`` may list several walks (one drawn per episode), ``world`` gives the
+base world (a closed-loop scenario's, say), ``command_latency_s`` delays each action as the
+AR.Drone's video and command link do, ``crash_penalty`` charges a crash, and
+:class:`PolicyObservation` flattens the box-mode observation into the vector of
+:mod:`algorithms.control.learned`. The environment is spawn-safe, so
+``gymnasium.make_vec("testbed/Pursuit-v0", n,
 vectorization_mode="async", vector_kwargs={"context": "spawn"})`` runs it in worker processes;
 ``python benchmarks/bench_env.py`` measures each mode.
 """
@@ -22,6 +27,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -30,11 +36,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE, POSITIVE, check_number
+from algorithms.checks import IMAGE_SIDE, NON_NEGATIVE, POSITIVE, Interval, check_number
+from algorithms.control.learned import POLICY_INPUT_SIZE, policy_input
 from algorithms.errors import TestbedError, ValidationError
+from algorithms.types import NavdataSample
 from sim.ardrone import ArDroneCommand, ArDroneParams
+from sim.human import PathKind
 from sim.pursuit_world import (
-    PathParams,
     PursuitWorld,
     PursuitWorldParams,
     TruthSource,
@@ -43,8 +51,13 @@ from sim.pursuit_world import (
 )
 from sim.sensors import SIM_CAMERA
 
-__all__ = ["ObservationMode", "PursuitEnv", "Randomization", "ResetNeeded",
-           "UnsupportedRenderMode", "box_observation"]
+__all__ = ["NAVDATA_HIGH", "NAVDATA_LOW", "ObservationMode", "PolicyObservation", "PursuitEnv",
+           "Randomization", "ResetNeeded", "UnsupportedRenderMode", "box_observation",
+           "navdata_observation"]
+
+#: Bounds of the navdata observation: roll, pitch, yaw [rad]; altitude [m]; vx, vy, vz [m/s].
+NAVDATA_LOW = np.array([-math.pi] * 3 + [0.0] + [-20.0] * 3, np.float32)
+NAVDATA_HIGH = np.array([math.pi] * 3 + [100.0] + [20.0] * 3, np.float32)
 
 
 class ObservationMode(enum.StrEnum):
@@ -167,6 +180,16 @@ def box_observation(box: Any, width: int, height: int) -> np.ndarray:
                     np.float32)
 
 
+def navdata_observation(sample: NavdataSample) -> np.ndarray:
+    """The navdata observation ``(roll, pitch, yaw, altitude, vx, vy, vz)``, clipped.
+
+    The bounds are :data:`NAVDATA_LOW` and :data:`NAVDATA_HIGH`.
+    """
+    nav = np.array([sample.roll_rad, sample.pitch_rad, sample.yaw_rad, sample.altitude_m,
+                    sample.vx_mps, sample.vy_mps, sample.vz_mps])
+    return np.clip(nav, NAVDATA_LOW, NAVDATA_HIGH).astype(np.float32)
+
+
 class UnsupportedRenderMode(gym.error.UnsupportedMode, ValidationError):
     """``render_mode`` is not one of ``PursuitEnv.metadata["render_modes"]`` (or None).
 
@@ -191,9 +214,11 @@ class PursuitEnv(gym.Env):
     ----------
     render_mode : {None, "rgb_array"}
         ``"rgb_array"`` renders a chase view from behind the drone.
-    scene : {"park", "room", "corridor"}
-    path_kind : str
-        The person's walk (see :func:`sim.human.make_path`).
+    scene : {"park", "room", "corridor"} or None
+        None: the scene of ``world``.
+    path_kind : str or sequence of str
+        The person's walk (see :func:`sim.human.make_path`); several: one is drawn from the
+        environment's generator at each reset.
     image_size : (int, int)
         Observation image ``(width, height)``; the optics are the dissertation's simulation
         camera (f = 550 px at 640x480) scaled to it.
@@ -205,25 +230,47 @@ class PursuitEnv(gym.Env):
     randomize : Randomization, mapping, bool or None
         Domain randomisation drawn at each reset (True: the defaults of
         :class:`Randomization`).
-    drone : {"indoor", "outdoor"}
-        The SDK's command limits.
+    drone : {"indoor", "outdoor"} or None
+        The SDK's command limits; None: the drone of ``world``.
+    world : sim.pursuit_world.PursuitWorldParams or None
+        The base world (path length and speed, bystanders, occluders, noise, ...; the
+        defaults when None); ``scene``, ``path_kind``, ``image_size``, ``truth`` and ``drone``
+        are applied on top of it.
     desired_distance_m : float
         Distance the reward asks for.
     max_duration_s : float
         Episode time limit (truncation).
     centering_weight, distance_weight, control_weight : float
         Reward weights.
+    desired_depression_rad : float
+        Where the centring term wants the person: this angle below the optical axis (0: the
+        image centre). The closed-loop controller frames the person 6 degrees low
+        (:class:`algorithms.control.pursuit.PursuitControllerParams`), which keeps the drone
+        above the person's centre, clear of benches and furniture.
+    lost_penalty : float
+        Reward of a frame without the person visible (negated).
+    crash_penalty : float
+        Charged once, at the step that crashes (0: the crash only ends the episode; a
+        learner losing ``lost_penalty`` per frame may then prefer crashing to searching).
+    command_latency_s : float
+        Each action reaches the firmware this long after the frame it answers, rounded to
+        whole frames (0: at once; the closed-loop scenarios fly with 0.1 s, the AR.Drone's
+        video and command link). The held commands start as hover.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": SIM_CAMERA.fps}
 
-    def __init__(self, render_mode: str | None = None, *, scene: str = "park",
-                 path_kind: str = "straight", image_size: tuple[int, int] = (320, 240),
+    def __init__(self, render_mode: str | None = None, *, scene: str | None = "park",
+                 path_kind: str | Sequence[str] = "straight",
+                 image_size: tuple[int, int] = (320, 240),
                  observation: str = "image", truth: str = "geometry",
-                 randomize: object = None, drone: str = "indoor",
+                 randomize: object = None, drone: str | None = "indoor",
+                 world: PursuitWorldParams | None = None,
                  desired_distance_m: float = 4.0, max_duration_s: float = 30.0,
                  centering_weight: float = 1.0, distance_weight: float = 0.5,
-                 control_weight: float = 0.05, lost_penalty: float = 1.0) -> None:
+                 control_weight: float = 0.05, lost_penalty: float = 1.0,
+                 crash_penalty: float = 0.0, command_latency_s: float = 0.0,
+                 desired_depression_rad: float = 0.0) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise UnsupportedRenderMode(f"render_mode: expected None or one of "
                                         f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -239,7 +286,10 @@ class PursuitEnv(gym.Env):
                 ("centering_weight", centering_weight, NON_NEGATIVE),
                 ("distance_weight", distance_weight, NON_NEGATIVE),
                 ("control_weight", control_weight, NON_NEGATIVE),
-                ("lost_penalty", lost_penalty, NON_NEGATIVE)):
+                ("lost_penalty", lost_penalty, NON_NEGATIVE),
+                ("crash_penalty", crash_penalty, NON_NEGATIVE),
+                ("command_latency_s", command_latency_s, NON_NEGATIVE),
+                ("desired_depression_rad", desired_depression_rad, Interval(-1.0, 1.0))):
             check_number(name, value, interval)
         try:
             self.observation_mode = ObservationMode(observation)
@@ -249,20 +299,42 @@ class PursuitEnv(gym.Env):
                 f"observation: expected one of {[m.value for m in ObservationMode]}; truth: one "
                 f"of {[m.value for m in TruthSource]}; got {observation!r}, {truth!r}") from None
         presets = ArDroneParams.presets()
-        if drone not in presets:
-            raise ValidationError(f"drone: expected one of {sorted(presets)}, got {drone!r}")
+        if drone is not None and drone not in presets:
+            raise ValidationError(f"drone: expected one of {sorted(presets)} or None, got "
+                                  f"{drone!r}")
+        if world is not None and not isinstance(world, PursuitWorldParams):
+            raise ValidationError(f"world: expected a sim.pursuit_world.PursuitWorldParams or "
+                                  f"None, got {type(world).__name__}")
+        kinds = [path_kind] if isinstance(path_kind, str) else list(path_kind)
+        try:
+            self.path_kinds = tuple(PathKind(k) for k in kinds)
+        except ValueError:
+            self.path_kinds = ()
+        if not self.path_kinds:
+            raise ValidationError(f"path_kind: expected one or more of "
+                                  f"{[k.value for k in PathKind]}, got {path_kind!r}")
         self.randomization = Randomization.coerce(randomize)
         w, h = int(image_size[0]), int(image_size[1])
         self.camera = SIM_CAMERA.scaled(w, h)
-        self.world_params = PursuitWorldParams(scene=scene,  # type: ignore[arg-type]
-                                               path=PathParams(kind=path_kind),  # type: ignore
-                                               camera=self.camera, truth_source=truth_source,
-                                               drone=presets[drone])
+        base = PursuitWorldParams() if world is None else world
+        try:
+            self.world_params = replace(
+                base, scene=base.scene if scene is None else scene,  # type: ignore[arg-type]
+                path=replace(base.path, kind=self.path_kinds[0]), camera=self.camera,
+                truth_source=truth_source, drone=base.drone if drone is None else presets[drone])
+        except ValueError as exc:
+            raise ValidationError(f"scene: {exc}") from None
         self.episode_params = self.world_params
         self.desired_distance_m = float(desired_distance_m)
         self.max_duration_s = float(max_duration_s)
         self.weights = (float(centering_weight), float(distance_weight), float(control_weight))
         self.lost_penalty = float(lost_penalty)
+        self.crash_penalty = float(crash_penalty)
+        self.desired_depression_rad = float(desired_depression_rad)
+        self._target_row = self.camera.cy + self.camera.fy * math.tan(self.desired_depression_rad)
+        self.command_latency_s = float(command_latency_s)
+        self._latency_frames = round(self.command_latency_s * self.camera.fps)
+        self._pending: deque[ArDroneCommand] = deque()
         self.metadata = {**self.metadata, "render_fps": self.camera.fps}
         if self.observation_mode is ObservationMode.IMAGE:
             first: dict[str, spaces.Space] = {"image": spaces.Box(0, 255, (h, w, 3),
@@ -273,9 +345,7 @@ class PursuitEnv(gym.Env):
         self.observation_space = spaces.Dict({
             **first,
             # roll, pitch, yaw [rad]; altitude [m]; vx, vy, vz [m/s] (heading frame)
-            "navdata": spaces.Box(np.array([-math.pi] * 3 + [0.0] + [-20.0] * 3, np.float32),
-                                  np.array([math.pi] * 3 + [100.0] + [20.0] * 3, np.float32),
-                                  dtype=np.float32),
+            "navdata": spaces.Box(NAVDATA_LOW, NAVDATA_HIGH, dtype=np.float32),
         })
         self.action_space = spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         self._world: PursuitWorld | None = None
@@ -291,12 +361,16 @@ class PursuitEnv(gym.Env):
             self._world.close()
         world_seed = int(self.np_random.integers(2**63 - 1))
         params = self.world_params
+        if len(self.path_kinds) > 1:
+            kind = self.path_kinds[int(self.np_random.integers(len(self.path_kinds)))]
+            params = replace(params, path=replace(params.path, kind=kind))
         if self.randomization is not None:
             params = self.randomization.apply(params, self.np_random)
         self.episode_params = params
         self._world = build_pursuit_world(params, np.random.SeedSequence(world_seed),
                                           render=self.observation_mode is ObservationMode.IMAGE)
         self._nav = np.zeros(7, np.float32)
+        self._pending = deque([ArDroneCommand()] * self._latency_frames)
         obs, info = self._advance(ArDroneCommand())
         return obs, info
 
@@ -306,10 +380,15 @@ class PursuitEnv(gym.Env):
             raise ResetNeeded("PursuitEnv.step: call reset() before step()")
         a = np.asarray(action, dtype=np.float64)
         cmd = ArDroneCommand.from_array(a)
+        if self._latency_frames:
+            self._pending.append(cmd)
+            cmd = self._pending.popleft()
         obs, info = self._advance(cmd)
         info["reward_control"] = -self.weights[2] * float(np.sum(np.clip(a, -1, 1) ** 2))
-        reward = info["reward_centering"] + info["reward_distance"] + info["reward_control"]
         terminated = bool(info["crashed"])
+        info["reward_crash"] = -self.crash_penalty if terminated else 0.0
+        reward = (info["reward_centering"] + info["reward_distance"] + info["reward_control"]
+                  + info["reward_crash"])
         truncated = self._world.time_s >= self.max_duration_s - 1e-9
         return obs, float(reward), terminated, bool(truncated), info
 
@@ -329,15 +408,15 @@ class PursuitEnv(gym.Env):
     def _advance(self, cmd: ArDroneCommand) -> tuple[dict[str, np.ndarray], dict]:
         w = self._world
         assert w is not None
+        latest = None
         while True:
             sample, due = w.step(cmd)
             if sample is not None:
-                nav = np.array([sample.roll_rad, sample.pitch_rad, sample.yaw_rad,
-                                sample.altitude_m, sample.vx_mps, sample.vy_mps, sample.vz_mps])
-                box = self.observation_space["navdata"]
-                self._nav = np.clip(nav, box.low, box.high).astype(np.float32)
+                latest = sample
             if due or w.crashed:
                 break
+        if latest is not None:  # the observation holds the frame's latest sample only
+            self._nav = navdata_observation(latest)
         fr = w.frame()
         self._last_frame = fr
         t = fr.truth
@@ -345,7 +424,7 @@ class PursuitEnv(gym.Env):
         if t.box is not None and t.visible_fraction > 0.3:
             cu, cv = t.box.center
             k = self.camera
-            e = ((cu - k.cx) / (k.width / 2)) ** 2 + ((cv - k.cy) / (k.height / 2)) ** 2
+            e = ((cu - k.cx) / (k.width / 2)) ** 2 + ((cv - self._target_row) / (k.height / 2)) ** 2
             centering = wc * (1.0 - min(1.0, e))
             dist = float(np.linalg.norm(t.target_drone_m[:2]))
             distance = -wd * min(1.0, ((dist - self.desired_distance_m)
@@ -354,7 +433,7 @@ class PursuitEnv(gym.Env):
             centering, distance = -self.lost_penalty, 0.0
         info = {
             "reward_centering": float(centering), "reward_distance": float(distance),
-            "reward_control": 0.0, "t_s": fr.t_s, "crashed": bool(t.crashed),
+            "reward_control": 0.0, "reward_crash": 0.0, "t_s": fr.t_s, "crashed": bool(t.crashed),
             "target_world_m": t.target_world_m.copy(),
             "target_velocity_world_mps": t.target_velocity_world_mps.copy(),
             "target_drone_m": t.target_drone_m.copy(),
@@ -371,3 +450,36 @@ class PursuitEnv(gym.Env):
                     "navdata": self._nav.copy()}, info
         assert fr.rgb is not None
         return {"image": fr.rgb, "navdata": self._nav.copy()}, info
+
+
+class PolicyObservation(gym.Wrapper):
+    """A box-mode :class:`PursuitEnv` seen as :func:`algorithms.control.learned.policy_input`.
+
+    The observation becomes one float vector of
+    :data:`algorithms.control.learned.POLICY_INPUT_SIZE` values (the box, navdata without the
+    yaw, the previous action), what a learning library's plain multilayer-perceptron policy
+    takes and what :class:`algorithms.control.learned.MlpPolicy` flies in the closed loop.
+    """
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        inner = env.unwrapped
+        if not isinstance(inner, PursuitEnv) or \
+                inner.observation_mode is not ObservationMode.BOX:
+            raise ValidationError("PolicyObservation: expected a PursuitEnv with "
+                                  "observation='box'")
+        self.observation_space = spaces.Box(-np.inf, np.inf, (POLICY_INPUT_SIZE,), np.float32)
+        self._last = np.zeros(4, np.float32)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict]:
+        """Reset the environment; the previous action starts at zero."""
+        obs, info = self.env.reset(**kwargs)
+        self._last = np.zeros(4, np.float32)
+        return policy_input(obs["box"], obs["navdata"], self._last), info
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """Step the environment; the action becomes part of the next observation."""
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self._last = np.clip(np.asarray(action, np.float32).ravel(), -1.0, 1.0)
+        return (policy_input(obs["box"], obs["navdata"], self._last), float(reward), terminated,
+                truncated, info)

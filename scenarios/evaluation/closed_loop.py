@@ -6,6 +6,8 @@ tracker, feeds the box to the joint EKF of 3.2.3 (navdata predicts it at 200 Hz 
 and asks :class:`algorithms.control.pursuit.PursuitController` for a command, which reaches the
 firmware after ``latency_s`` (video and command link). It ignores the truth :func:`sim.flight.fly`
 hands every pursuer; only the tracker's initial box comes from the truth, as a user draws it.
+:class:`LearnedPursuer` flies the same boxes and navdata with a learned policy instead
+(:class:`algorithms.control.learned.MlpPolicy`, the PPO baseline of ``testbed rl train``).
 
 :func:`closed_loop_metrics` scores a flight: ``in_view_fraction`` (the person's centre in the
 image), ``tracked_fraction`` (tracker box IoU >= 0.5 on frames where the person is present),
@@ -21,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from algorithms.control.learned import MlpPolicy, policy_input
 from algorithms.control.pursuit import (
     ControlPhase,
     PursuitController,
@@ -30,10 +33,16 @@ from algorithms.control.pursuit import (
 from algorithms.localization.imm import make_joint_filter
 from algorithms.localization.joint_ekf import JointEkfParams, undistort_box
 from algorithms.types import BoundingBox, CameraIntrinsics, NavdataSample
+from scenarios import PARAMS_DIR
 from scenarios.evaluation.pursuit import PRESENT_VISIBLE_FRACTION, TrackedFlight, mount_for
 from sim.ardrone import ArDroneCommand, ArDroneParams
+from sim.pursuit_env import box_observation, navdata_observation
 
-__all__ = ["FrameControl", "PerceptionPursuer", "closed_loop_metrics"]
+__all__ = ["DEFAULT_POLICY", "FrameControl", "LearnedPursuer", "PerceptionPursuer",
+           "closed_loop_metrics", "resolve_policy"]
+
+#: The PPO policy shipped with the testbed (``testbed rl train``; its training in the file).
+DEFAULT_POLICY = PARAMS_DIR / "pursuit_ppo_box.npz"
 
 #: Lost phases of the controller (an event starts when one is entered from pursuit).
 LOST_PHASES = (ControlPhase.HOLD, ControlPhase.SEARCH)
@@ -50,8 +59,43 @@ class FrameControl:
     estimate_robot_m: tuple[float, float, float] | None
 
 
+def resolve_policy(name: str) -> MlpPolicy:
+    """``default`` (:data:`DEFAULT_POLICY`) or a policy file's path, loaded."""
+    return MlpPolicy.load(DEFAULT_POLICY if name == "default" else name)
+
+
+class _FramePursuer:
+    """What both closed-loop pursuers share: the box of a frame and the delayed command."""
+
+    tracked: TrackedFlight | None
+    latency_s: float
+
+    def _init_queue(self) -> None:
+        self._queue: deque[tuple[float, ArDroneCommand]] = deque()
+        self._current = ArDroneCommand()
+        self._nav: NavdataSample | None = None
+
+    def command(self, t_s: float, *_truth: object) -> ArDroneCommand:
+        """The command reaching the firmware at ``t_s`` (the truth arguments are ignored)."""
+        while self._queue and self._queue[0][0] <= t_s + 1e-9:
+            self._current = self._queue.popleft()[1]
+        return self._current
+
+    def _frame_box(self, t_s: float, rgb: np.ndarray | None, init_box: BoundingBox | None,
+                   sensor_box: BoundingBox | None) -> BoundingBox | None:
+        if self.tracked is None:
+            return sensor_box
+        if rgb is None:
+            raise ValueError(f"{type(self).__name__}: rendered mode needs the frame's image")
+        self.tracked.add(t_s, rgb, init_box)
+        return self.tracked.boxes[-1]
+
+    def _send(self, t_s: float, cmd: ArDroneCommand) -> None:
+        self._queue.append((t_s + self.latency_s, cmd))
+
+
 @dataclass
-class PerceptionPursuer:
+class PerceptionPursuer(_FramePursuer):
     """Tracker -> joint EKF -> controller; a pursuer for :func:`sim.flight.fly`.
 
     Attributes
@@ -80,17 +124,9 @@ class PerceptionPursuer:
         self.filter = make_joint_filter(mount_for(self.intrinsics, self.drone),
                                         self.ekf)
         self.control = PursuitController(self.controller)
-        self._queue: deque[tuple[float, ArDroneCommand]] = deque()
-        self._current = ArDroneCommand()
-        self._nav: NavdataSample | None = None
+        self._init_queue()
 
     # -- the pursuer protocol of sim.flight.fly ------------------------------------------------
-    def command(self, t_s: float, *_truth: object) -> ArDroneCommand:
-        """The command reaching the firmware at ``t_s`` (the truth arguments are ignored)."""
-        while self._queue and self._queue[0][0] <= t_s + 1e-9:
-            self._current = self._queue.popleft()[1]
-        return self._current
-
     def on_navdata(self, sample: NavdataSample) -> None:
         """A navdata sample: predicts the filter."""
         self.filter.navdata(sample)
@@ -99,13 +135,7 @@ class PerceptionPursuer:
     def on_frame(self, t_s: float, rgb: np.ndarray | None, init_box: BoundingBox | None,
                  sensor_box: BoundingBox | None = None) -> BoundingBox | None:
         """A camera frame; returns the box the pursuer used (None: none)."""
-        if self.tracked is not None:
-            if rgb is None:
-                raise ValueError("PerceptionPursuer: rendered mode needs the frame's image")
-            self.tracked.add(t_s, rgb, init_box)
-            box = self.tracked.boxes[-1]
-        else:
-            box = sensor_box
+        box = self._frame_box(t_s, rgb, init_box, sensor_box)
         pin = None if box is None else undistort_box(box, self.intrinsics)
         self.filter.box(t_s, pin)
         bearing = None
@@ -118,10 +148,72 @@ class PerceptionPursuer:
         cmd = ArDroneCommand(*out.command)
         if out.phase is not ControlPhase.WAIT:  # waiting hovers; otherwise no hover switch
             cmd = cmd.flown()
-        self._queue.append((t_s + self.latency_s, cmd))
+        self._send(t_s, cmd)
         e = None if est is None else tuple(float(v) for v in est.position_robot_m)
         self.frames.append(FrameControl(t_s, out.phase, pin is not None, out.command,
                                         e))  # type: ignore[arg-type]
+        return box
+
+
+@dataclass
+class LearnedPursuer(_FramePursuer):
+    """Box and navdata -> a learned policy; a pursuer for :func:`sim.flight.fly`.
+
+    The policy sees what :class:`sim.pursuit_env.PolicyObservation` gave it in training (the
+    box as a fraction of the image, navdata, its previous command); its command reaches the
+    firmware after ``latency_s``, as the perception pursuer's. For the closed-loop metrics a
+    frame's phase is ``wait`` before the first box, ``search`` once the box has been missing for
+    ``lost_after_s`` (the controller's ``hold_after_s``), else ``pursue``: the policy has no
+    phases of its own.
+
+    Attributes
+    ----------
+    policy : MlpPolicy
+    width, height : int
+        Of the delivered image.
+    tracked : TrackedFlight or None
+        The tracker over the rendered frames; None in box mode (the sensor's box is used).
+    latency_s : float
+    lost_after_s : float
+    """
+
+    policy: MlpPolicy
+    width: int
+    height: int
+    tracked: TrackedFlight | None = None
+    latency_s: float = 0.1
+    lost_after_s: float = 0.5
+    frames: list[FrameControl] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self._init_queue()
+        self._last = np.zeros(4)
+        self._last_box_t: float | None = None
+
+    def on_navdata(self, sample: NavdataSample) -> None:
+        """A navdata sample (the latest one is the policy's)."""
+        self._nav = sample
+
+    def on_frame(self, t_s: float, rgb: np.ndarray | None, init_box: BoundingBox | None,
+                 sensor_box: BoundingBox | None = None) -> BoundingBox | None:
+        """A camera frame; returns the box the policy saw (None: none)."""
+        box = self._frame_box(t_s, rgb, init_box, sensor_box)
+        nav = np.zeros(7, np.float32) if self._nav is None else navdata_observation(self._nav)
+        obs = policy_input(box_observation(box, self.width, self.height), nav, self._last)
+        action = self.policy(obs)
+        self._last = action
+        self._send(t_s, ArDroneCommand.from_array(action))  # as the environment does
+        if box is not None:
+            self._last_box_t = t_s
+        if self._last_box_t is None:
+            phase = ControlPhase.WAIT
+        elif box is None and t_s - self._last_box_t >= self.lost_after_s - 1e-9:
+            phase = ControlPhase.SEARCH
+        else:
+            phase = ControlPhase.PURSUE
+        self.frames.append(FrameControl(t_s, phase, box is not None,
+                                        tuple(float(v) for v in action),  # type: ignore
+                                        None))
         return box
 
 

@@ -51,6 +51,9 @@ class PursuerKind(enum.StrEnum):
     #: :class:`scenarios.evaluation.closed_loop.PerceptionPursuer`: tracker -> joint EKF ->
     #: :class:`algorithms.control.pursuit.PursuitController`, from camera and navdata only
     CLOSED_LOOP = "closed_loop"
+    #: :class:`scenarios.evaluation.closed_loop.LearnedPursuer`: the same boxes and navdata
+    #: flown by a learned policy (``flight.policy``; the PPO baseline of ``testbed rl train``)
+    LEARNED = "learned"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -78,6 +81,9 @@ class FlightConfig:
     latency_s : float
         Closed loop: from a camera frame to its command reaching the firmware (the AR.Drone's
         video and command link; 0.1 s).
+    policy : str
+        ``pursuer: learned``: the policy file (``testbed rl train``'s ``policy.npz``), or
+        ``default``, the PPO policy shipped in ``scenarios/params/pursuit_ppo_box.npz``.
     """
 
     duration_s: float = 30.0
@@ -86,6 +92,7 @@ class FlightConfig:
     follower: FollowerParams = field(default_factory=FollowerParams)
     controller: PursuitControllerParams = field(default_factory=PursuitControllerParams)
     latency_s: float = 0.1
+    policy: str = "default"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):
@@ -150,13 +157,17 @@ class PursuitConfig:
     reference: bool = False
 
 
+#: Pursuers flown from the camera (or box sensor) and navdata by the runner itself.
+CLOSED_LOOP_KINDS = (PursuerKind.CLOSED_LOOP, PursuerKind.LEARNED)
+
+
 def make_pursuer(flight: FlightConfig, rng: np.random.Generator) -> ScriptedFollower | HoverOnly:
     """The flight's scripted or hover pursuer (the closed loop is built by :func:`run`)."""
     if flight.pursuer is PursuerKind.HOVER:
         return HoverOnly()
-    if flight.pursuer is PursuerKind.CLOSED_LOOP:
-        raise ConfigError("pursuer closed_loop: flown by the pursuit runner (tracker, filter "
-                          "and controller), not by make_pursuer")
+    if flight.pursuer in CLOSED_LOOP_KINDS:
+        raise ConfigError(f"pursuer {flight.pursuer}: flown by the pursuit runner (tracker, "
+                          "filter and controller or policy), not by make_pursuer")
     drone = flight.world.drone
     return ScriptedFollower(flight.follower, drone, rng, drone.control_hz)
 
@@ -191,7 +202,7 @@ def run(config: PursuitConfig, ctx: RunContext) -> RunOutcome:
     from scenarios.evaluation.pursuit import TrackedFlight
 
     tracked = TrackedFlight(config.tracker, config.tracker_name, config.staple)
-    closed = flight.pursuer is PursuerKind.CLOSED_LOOP
+    closed = flight.pursuer in CLOSED_LOOP_KINDS
     rendered = config.mode is PursuitMode.RENDERED
     do_track = (config.evaluate or closed) and rendered
     pursuer = _closed_loop_pursuer(config, flight, tracked if rendered else None) if closed \
@@ -294,9 +305,18 @@ def _with_path_mix(config: PursuitConfig, seed: int) -> FlightConfig:
 
 def _closed_loop_pursuer(config: PursuitConfig, flight: FlightConfig,
                          tracked: object) -> object:
-    from scenarios.evaluation.closed_loop import PerceptionPursuer
+    from scenarios.evaluation.closed_loop import (
+        LearnedPursuer,
+        PerceptionPursuer,
+        resolve_policy,
+    )
     from scenarios.evaluation.pursuit import load_ekf_params
 
+    if flight.pursuer is PursuerKind.LEARNED:
+        cam = flight.world.camera
+        return LearnedPursuer(resolve_policy(flight.policy), cam.width, cam.height,
+                              tracked, flight.latency_s,  # type: ignore[arg-type]
+                              flight.controller.hold_after_s)
     drone = flight.world.drone
     limits = CommandLimits(euler_angle_max_rad=drone.euler_angle_max_rad,
                            control_vz_max_mps=drone.control_vz_max_mps,
@@ -324,6 +344,13 @@ def _closed_loop_metrics(config: PursuitConfig, flight: FlightConfig, log: objec
              else [f.sensor_box for f in frames])
     out = closed_loop_metrics(frames, desired, fps, log.crashed_at_s is not None,  # type: ignore
                               pursuer.frames, boxes)  # type: ignore[attr-defined]
+    if flight.pursuer is PursuerKind.LEARNED:
+        meta = pursuer.policy.metadata  # type: ignore[attr-defined]
+        out["policy"] = {"file": flight.policy, "algorithm": meta.get("algorithm"),
+                         "timesteps": meta.get("timesteps"),
+                         "train_wall_s": meta.get("train_wall_s"),
+                         "machine": meta.get("machine"),
+                         "hyperparameters": meta.get("hyperparameters")}
     if config.reference:
         world = build_pursuit_world(flight.world, ref_ss, render=False)
         try:
@@ -378,7 +405,13 @@ def _plot_closed_loop(ctx: RunContext, log: object, pursuer: object, flight: Fli
 
 
 def _closed_loop_report(m: dict, flight: FlightConfig) -> str:
-    lines = ["## Closed loop (camera and navdata only)", "",
+    pol = m.get("policy")
+    who = [] if pol is None else [
+        f"- Flown by the learned policy `{pol['file']}`: {pol['algorithm']}, "
+        f"{pol['timesteps']} training steps in {pol['train_wall_s']} s on {pol['machine']}; "
+        f"hyperparameters {pol['hyperparameters']}. Lost and recovery below count frames "
+        "without a box for longer than the controller's hold_after_s."]
+    lines = ["## Closed loop (camera and navdata only)", "", *who,
              f"- Person in view {100 * m['in_view_fraction']:.1f} % of {m['frames']} frames, "
              f"tracked (IoU >= 0.5) {100 * m.get('tracked_fraction', float('nan')):.1f} % of "
              f"the frames where it is present; crashed: {m['crashed']}.",

@@ -50,3 +50,46 @@ def test_closed_loop_in_box_mode_and_path_mix(tmp_path):
     cfg = (folder / "config.yaml").read_text()
     assert "path_mix" in cfg  # seed 3 of the mix: stop_and_go
     assert "stop_and_go" in (folder / "report.md").read_text()
+
+
+def _small_policy(path):
+    """A hand-made policy: yaw toward the box, pitch forward when the box is small."""
+    import numpy as np
+
+    from algorithms.control.learned import POLICY_INPUT_NAMES, POLICY_INPUT_SIZE, MlpPolicy
+
+    w = np.zeros((4, POLICY_INPUT_SIZE))
+    w[2, 1] = -4.0          # yaw rate left for a box left of centre (u < 0)
+    w[1, 4] = -3.0          # pitch back as the box grows
+    return MlpPolicy(weights=(w,), biases=(np.array([0.0, 1.2, 0.0, 0.0]),),
+                     activation="tanh", obs_mean=np.zeros(POLICY_INPUT_SIZE),
+                     obs_var=np.ones(POLICY_INPUT_SIZE),
+                     metadata={"input": list(POLICY_INPUT_NAMES), "algorithm": "hand-made",
+                               "timesteps": 0}).save(path)
+
+
+@pytest.mark.parametrize("mode", ["box", "rendered"])
+def test_learned_pursuer_flies_a_policy_file(tmp_path, mode):
+    policy = _small_policy(tmp_path / "policy.npz")
+    over = ["record=false", "flight.duration_s=3.0", "reference=false", "evaluate=false",
+            "sample_frames=0", f"mode={mode}", "flight.pursuer=learned",
+            f"flight.policy={policy}"]
+    folder, _ = run_scenario(resolve("pursuit-closed-loop-room"), seed=5, overrides=over,
+                             out_dir=tmp_path / mode)
+    cl = json.loads((folder / "metrics.json").read_text())["closed_loop"]
+    assert cl["frames"] == 60 and cl["policy"]["algorithm"] == "hand-made"
+    assert cl["phase_fractions"]["pursue"] > 0.5 and "tracked_fraction" in cl
+    assert "Flown by the learned policy" in (folder / "report.md").read_text()
+    again, _ = run_scenario(resolve("pursuit-closed-loop-room"), seed=5, overrides=over,
+                            out_dir=tmp_path / f"{mode}2")
+    assert json.loads((again / "metrics.json").read_text())["closed_loop"] == cl
+
+
+def test_learned_pursuer_errors_name_the_policy_file(tmp_path):
+    from algorithms.errors import ValidationError
+
+    with pytest.raises(ValidationError, match="absent.npz: no such model file"):
+        run_scenario(resolve("pursuit-closed-loop-room"), seed=5,
+                     overrides=["mode=box", "record=false", "flight.pursuer=learned",
+                                f"flight.policy={tmp_path / 'absent.npz'}"],
+                     out_dir=tmp_path / "x")
