@@ -420,13 +420,14 @@ def _park(b: SceneBuilder, rng: np.random.Generator, path: WalkPath, clear: NDAr
 
 
 def _distance_to_path(p: NDArray, w: NDArray) -> float:
-    best = math.inf
-    for i in range(len(w) - 1):
-        a, c = w[i], w[i + 1]
-        d = c - a
-        t = float(np.clip(np.dot(p - a, d) / (np.dot(d, d) + 1e-12), 0, 1))
-        best = min(best, float(np.linalg.norm(p - (a + t * d))))
-    return best
+    """Distance from point ``p`` to the polyline ``w`` (all segments at once; inf without one)."""
+    if len(w) < 2:
+        return math.inf
+    a = w[:-1]
+    d = w[1:] - a
+    t = np.clip(((p - a) * d).sum(1) / ((d * d).sum(1) + 1e-12), 0, 1)
+    r = p - (a + t[:, None] * d)
+    return float(np.sqrt((r * r).sum(1)).min())
 
 
 def _walls(b: SceneBuilder, cx: float, cy: float, half_x: float, half_y: float, height: float,

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import functools
 import json
-import math
 import platform
 import time
 from collections.abc import Callable, Sequence
@@ -38,6 +37,14 @@ from typing import Any
 
 import numpy as np
 
+from algorithms.checks import (
+    NON_NEGATIVE,
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    POSITIVE_INT,
+    Interval,
+    validated,
+)
 from algorithms.control.learned import POLICY_INPUT_NAMES, MlpPolicy
 from algorithms.errors import TestbedError
 from scenarios.config import ConfigError
@@ -63,6 +70,15 @@ class RlUnavailable(TestbedError, ImportError):
 
 
 @dataclass(frozen=True, kw_only=True)
+@validated(timesteps=POSITIVE_INT, n_envs=POSITIVE_INT, n_steps=Interval(2, integer=True),
+           batch_size=Interval(2, integer=True), n_epochs=POSITIVE_INT,
+           learning_rate=POSITIVE, gamma=Interval(0.0, 1.0, low_open=True),
+           gae_lambda=Interval(0.0, 1.0, low_open=True), clip_range=POSITIVE,
+           ent_coef=NON_NEGATIVE, vf_coef=POSITIVE, max_grad_norm=POSITIVE,
+           net_arch=POSITIVE_INT, log_std_init=Interval(-5.0, 2.0),
+           centering_weight=NON_NEGATIVE, distance_weight=NON_NEGATIVE,
+           control_weight=NON_NEGATIVE, lost_penalty=NON_NEGATIVE, crash_penalty=NON_NEGATIVE,
+           seed=NON_NEGATIVE_INT, torch_threads=POSITIVE_INT)
 class PpoConfig:
     """PPO's settings for ``testbed rl train`` (stable-baselines3's names and meanings).
 
@@ -140,34 +156,8 @@ class PpoConfig:
     torch_threads: int = 1
 
     def __post_init__(self) -> None:
-        ints = {"timesteps": 1, "n_envs": 1, "n_steps": 2, "batch_size": 2,
-                "n_epochs": 1, "torch_threads": 1}
-        for name, low in ints.items():
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < low:
-                raise ConfigError(f"{name}: expected an integer >= {low}, got {v!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"seed: expected an integer >= 0, got {self.seed!r}")
-        for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "vf_coef",
-                     "max_grad_norm"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"{name}: expected a positive number, got {v!r}")
-        for name in ("ent_coef", "crash_penalty", "centering_weight", "distance_weight",
-                     "control_weight", "lost_penalty"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ConfigError(f"{name}: expected a number >= 0, got {v!r}")
-        if not (isinstance(self.log_std_init, (int, float))
-                and -5.0 <= self.log_std_init <= 2.0):
-            raise ConfigError(f"log_std_init: expected a number in [-5, 2] (a standard "
-                              f"deviation of 0.007 to 7), got {self.log_std_init!r}")
-        if self.gamma > 1 or self.gae_lambda > 1:
-            raise ConfigError("gamma and gae_lambda: expected at most 1")
-        if not self.net_arch or any(isinstance(n, bool) or not isinstance(n, int) or n < 1
-                                    for n in self.net_arch):
-            raise ConfigError(f"net_arch: expected one or more layer widths >= 1, got "
-                              f"{self.net_arch!r}")
+        if not self.net_arch:
+            raise ConfigError("net_arch: expected one or more layer widths >= 1")
         if self.activation not in ("tanh", "relu"):
             raise ConfigError(f"activation: expected 'tanh' or 'relu', got "
                               f"{self.activation!r}")
@@ -259,9 +249,17 @@ class TrainResult:
 
 
 def _machine() -> str:
+    """The machine the training ran on: architecture, CPU model, cores, Python."""
     import os
 
-    return f"{platform.machine()}, {platform.processor() or 'cpu'}, {os.cpu_count()} cores, " \
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return f"{platform.machine()}, {cpu or 'cpu'}, {os.cpu_count()} cores, " \
            f"Python {platform.python_version()}"
 
 

@@ -21,7 +21,7 @@ def test_config_is_validated():
     for bad, match in (({"timesteps": 0}, "timesteps"), ({"gamma": 1.5}, "gamma"),
                        ({"net_arch": ()}, "net_arch"), ({"activation": "gelu"}, "activation"),
                        ({"crash_penalty": -1.0}, "crash_penalty"), ({"seed": -2}, "seed")):
-        with pytest.raises(ConfigError, match=match):
+        with pytest.raises(ValueError, match=match):  # ConfigError or ValidationError
             PpoConfig(**bad)
 
 
