@@ -625,9 +625,10 @@ def build_parser() -> argparse.ArgumentParser:
     rl = s.add_subparsers(dest="rl_command", required=True)
     t = rl.add_parser("train", help="train PPO on the box-sensor observation in the "
                       "closed-loop scenarios' worlds; writes a policy for flight.pursuer=learned")
-    t.add_argument("--out", required=True, help="model folder to write: absent, or an earlier "
-                   "rl-train folder replaced with --force")
-    t.add_argument("--force", action="store_true", help="replace an earlier model at --out")
+    t.add_argument("--out", required=True, help="model folder to write: absent, empty, or an "
+                   "earlier rl-train folder (one of another configuration only with --force)")
+    t.add_argument("--force", action="store_true", help="replace an earlier model of another "
+                   "configuration at --out")
     _add_config_options(t, "scenarios.commands.rl:PpoConfig", [
         _Option("--timesteps", "timesteps", "environment steps in all"),
         _Option("--seed", "seed", "PPO's and the training environments' seed"),
