@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from scenarios.runner import cpu_model
+
 #: the real recordings beside the repository (``../shared/data``; read-only)
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -129,17 +131,6 @@ def add_repeats(ap: Any, default: int) -> None:
                          f"reported (default {default})")
 
 
-def _cpu_model() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def machine() -> str:
     """A short description of this machine."""
     return f"{platform.node()} {platform.machine()}"
@@ -147,7 +138,7 @@ def machine() -> str:
 
 def machine_info() -> dict:
     """What the timings depend on: CPU, cores, load, library-independent facts."""
-    return {"node": platform.node(), "arch": platform.machine(), "cpu": _cpu_model(),
+    return {"node": platform.node(), "arch": platform.machine(), "cpu": cpu_model(),
             "cpus": os.cpu_count(), "python": platform.python_version(),
             "load_avg_1min": round(os.getloadavg()[0], 2)}
 

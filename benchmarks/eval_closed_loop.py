@@ -96,9 +96,9 @@ def main() -> None:
     text = tabulate(args.sweep)
     print(text)
     if args.out:
-        tmp = args.out.with_name(f".{args.out.name}.part")
-        tmp.write_text(text)
-        tmp.replace(args.out)
+        from recordings.atomic import write_text_atomic
+
+        write_text_atomic(args.out, text)
 
 
 if __name__ == "__main__":

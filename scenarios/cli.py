@@ -12,11 +12,12 @@ train`` trains the PPO baseline of the pursuit environment.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import json
 import logging
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +31,9 @@ __all__ = ["DEMO_SCENARIO", "main"]
 DEMO_SCENARIO = "pursuit-demo"
 
 
-def _progress_bar() -> tuple[object, object]:
+@contextlib.contextmanager
+def _progress() -> Iterator[Callable[[int, int, str], None]]:
+    """A progress callback (a tqdm bar per message) whose bars close when the block ends."""
     from tqdm import tqdm
 
     bar: dict[str, tqdm] = {}
@@ -46,11 +49,11 @@ def _progress_bar() -> tuple[object, object]:
         b.n = done
         b.refresh()
 
-    def close() -> None:
+    try:
+        yield progress
+    finally:
         for b in bar.values():
             b.close()
-
-    return progress, close
 
 
 @dataclass(frozen=True)
@@ -194,12 +197,9 @@ def _run(name: str, seed: int | None, overrides: Sequence[str], out: str | None,
     from scenarios.runner import run_scenario
 
     spec = resolve(name)
-    progress, close = _progress_bar()
-    try:
+    with _progress() as progress:
         folder, outcome = run_scenario(spec, seed=seed, overrides=overrides, out_dir=out,
                                        progress=progress, force=force)
-    finally:
-        close()
     status = {None: "done", True: "checks passed", False: "CHECKS FAILED"}[outcome.passed]
     print(f"{spec.name}: {status}; report: {folder / 'report.md'}")
     return 0 if outcome.passed is not False else 1
@@ -259,12 +259,9 @@ def _cmd_fire(args: argparse.Namespace) -> int:
     config = _command_config(args, base)
     if args.show_config:
         return _show_config(config)
-    progress, close = _progress_bar()
     out = args.out or "runs/fire"
-    try:
+    with _progress() as progress:
         r = run_fire(args.source, config, out_dir=out, progress=progress)
-    finally:
-        close()
     first = ("no fire detected" if r.first_alarm_frame is None else
              f"first alarm at frame {r.first_alarm_frame} ({r.first_alarm_time_s:.2f} s)")
     fps = "" if r.fps is None else f", {r.fps:.0f} fps"
@@ -284,33 +281,31 @@ def _cmd_segment(args: argparse.Namespace) -> int:
         config = _command_config(args)
         if args.show_config:
             return _show_config(config)
-    progress, close = _progress_bar()
-    try:
-        if args.segment_command == "train":
+    train = args.segment_command == "train"
+    with _progress() as progress:
+        if train:
             r = train_files(args.images, args.masks, args.out, config, force=args.force,
                             skip_bad=args.skip_bad, progress=progress, labels=args.labels)
-            close()
-            _warn_skipped(r.skipped, "this line")
-            t = r.training
-            weak = " (weak labels: fruit drawn from boxes/points)" if r.weak_labels else ""
-            print(f"segment train: {r.images} images{_skipped_words(r.skipped)}{weak}, "
-                  f"{r.histograms} training histograms, C "
-                  f"{t['svm_c']:g}, CRF weight {t['crf_weight']:g}, {r.train_s:.0f} s; model: "
-                  f"{r.model}")
         else:
             p = predict_files(args.model, args.images, args.out, masks=args.masks,
                               max_side=args.max_side, skip_bad=args.skip_bad,
                               progress=progress)
-            close()
-            _warn_skipped(p.skipped, f"{args.out}/summary.json")
-            score = p.scores
-            extra = (f"; pixel accuracy {100 * score['pixel_accuracy']:.2f} %, hits "
-                     f"{100 * score['hit_rate']:.1f} %, false alarms "
-                     f"{100 * score['false_alarm_rate']:.3f} %" if score else "")
-            print(f"segment predict: {len(p.images)} images{_skipped_words(p.skipped)}, "
-                  f"{p.median_seconds_per_image:.2f} s each{extra}; results in {args.out}")
-    finally:
-        close()
+    if train:
+        _warn_skipped(r.skipped, "this line")
+        t = r.training
+        weak = " (weak labels: fruit drawn from boxes/points)" if r.weak_labels else ""
+        print(f"segment train: {r.images} images{_skipped_words(r.skipped)}{weak}, "
+              f"{r.histograms} training histograms, C "
+              f"{t['svm_c']:g}, CRF weight {t['crf_weight']:g}, {r.train_s:.0f} s; model: "
+              f"{r.model}")
+    else:
+        _warn_skipped(p.skipped, f"{args.out}/summary.json")
+        score = p.scores
+        extra = (f"; pixel accuracy {100 * score['pixel_accuracy']:.2f} %, hits "
+                 f"{100 * score['hit_rate']:.1f} %, false alarms "
+                 f"{100 * score['false_alarm_rate']:.3f} %" if score else "")
+        print(f"segment predict: {len(p.images)} images{_skipped_words(p.skipped)}, "
+              f"{p.median_seconds_per_image:.2f} s each{extra}; results in {args.out}")
     return 0
 
 
@@ -321,15 +316,12 @@ def _cmd_reconstruct(args: argparse.Namespace) -> int:
     if args.show_config:
         return _show_config(config)
     out = args.out or "runs/reconstruct"
-    progress, close = _progress_bar()
     extra = {} if args.seed is None else {"seed": args.seed}
-    try:
+    with _progress() as progress:
         r = reconstruct_folder(args.folder, out, config, intrinsics=args.intrinsics,
                                depth_scale=args.depth_scale, masks=args.masks,
                                skip_missing=args.skip_missing, progress=progress,
                                groundtruth=args.groundtruth, **extra)
-    finally:
-        close()
     t = r.trajectory
     err = (f"; ATE {1000 * t['ate_rmse_m']:.1f} mm, RPE {1000 * t['rpe_trans_rmse_m']:.1f} mm "
            "per frame" if t else "")
@@ -356,12 +348,9 @@ def _cmd_count(args: argparse.Namespace) -> int:
     if args.show_config:
         return _show_config(config)
     out = args.out or "runs/count"
-    progress, close = _progress_bar()
-    try:
+    with _progress() as progress:
         r = count_files(args.images, out, config, model=args.model, skip_bad=args.skip_bad,
                         progress=progress)
-    finally:
-        close()
     _warn_skipped(r.skipped, f"{out}/counts.json")
     print(f"count: method {r.method}, {len(r.images)} images{_skipped_words(r.skipped)}, "
           f"{r.total} fruit; counts.csv in {out}")
@@ -374,12 +363,9 @@ def _cmd_count_train(args: argparse.Namespace) -> int:
     config = _command_config(args)
     if args.show_config:
         return _show_config(config)
-    progress, close = _progress_bar()
-    try:
+    with _progress() as progress:
         r = train_from_labels(args.images, args.labels, args.out, config, force=args.force,
                               skip_bad=args.skip_bad, progress=progress)
-    finally:
-        close()
     _warn_skipped(r.skipped, f"{args.out}/model.json")
     m = r.meta
     weak = "; pixel labels drawn from boxes/points (weak)" if m["weak_pixel_labels"] else ""
@@ -395,11 +381,8 @@ def _cmd_rl_train(args: argparse.Namespace) -> int:
     config = _command_config(args)
     if args.show_config:
         return _show_config(config)
-    progress, close = _progress_bar()
-    try:
+    with _progress() as progress:
         r = train_ppo(config, args.out, force=args.force, progress=progress)
-    finally:
-        close()
     m = r.meta
     last = next((c["episode_reward_mean"] for c in reversed(m["learning_curve"])
                  if c["episode_reward_mean"] is not None), None)

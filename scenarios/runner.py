@@ -27,7 +27,8 @@ from scenarios.config import ConfigError, apply_overrides, build, to_dict
 from scenarios.outputs import output_folder
 from scenarios.registry import ScenarioSpec, get_runner
 
-__all__ = ["Progress", "RunContext", "RunOutcome", "default_out_dir", "flatten_metrics",
+__all__ = ["Progress", "RunContext", "RunOutcome", "cpu_model", "default_out_dir",
+           "flatten_metrics",
            "provenance", "resolve_config", "run_scenario", "save_figure"]
 
 log = logging.getLogger(__name__)
@@ -101,6 +102,18 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return _jsonable(obj.tolist())
     return obj
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``), else what :mod:`platform` knows of it."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def provenance() -> dict[str, str]:

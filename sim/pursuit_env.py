@@ -480,6 +480,6 @@ class PolicyObservation(gym.Wrapper):
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Step the environment; the action becomes part of the next observation."""
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._last = np.clip(np.asarray(action, np.float32).ravel(), -1.0, 1.0)
+        self._last = np.asarray(action, np.float32).ravel()  # policy_input clips it
         return (policy_input(obs["box"], obs["navdata"], self._last), float(reward), terminated,
                 truncated, info)

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from algorithms.checks import check_array
 from algorithms.errors import ValidationError
 from algorithms.model_files import load_npz_model, save_npz_model
 
@@ -125,32 +126,26 @@ class MlpPolicy:
             raise ValidationError(f"MlpPolicy: expected as many weight matrices as bias vectors "
                                   f"(at least one), got {len(self.weights)} and "
                                   f"{len(self.biases)}")
-        width = np.asarray(self.obs_mean).size
-        for name in ("obs_mean", "obs_var", "action_low", "action_high"):
-            v = np.asarray(getattr(self, name), np.float64).ravel()
-            if not np.all(np.isfinite(v)):
-                raise ValidationError(f"MlpPolicy.{name}: expected finite values")
-            object.__setattr__(self, name, v)
-        if self.obs_var.size != width or np.any(self.obs_var < 0):
+        vectors = {name: check_array(f"MlpPolicy.{name}", np.ravel(getattr(self, name)), (None,))
+                   for name in ("obs_mean", "obs_var", "action_low", "action_high")}
+        width = vectors["obs_mean"].size
+        if vectors["obs_var"].size != width or np.any(vectors["obs_var"] < 0):
             raise ValidationError(f"MlpPolicy.obs_var: expected {width} values >= 0, got "
-                                  f"{self.obs_var.size}")
+                                  f"{vectors['obs_var'].size}")
+        weights, biases = [], []
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            w, b = np.asarray(w, np.float64), np.asarray(b, np.float64).ravel()
-            if w.ndim != 2 or w.shape[1] != width or b.shape != (w.shape[0],) or \
-                    not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
-                raise ValidationError(f"MlpPolicy layer {i}: expected finite weights of shape "
-                                      f"(n, {width}) and a bias of n, got {w.shape} and "
-                                      f"{b.shape}")
-            width = w.shape[0]
-        if width != self.action_low.size or self.action_high.size != width or \
-                np.any(self.action_low > self.action_high):
+            weights.append(check_array(f"MlpPolicy layer {i} weights", w, (None, width)))
+            biases.append(check_array(f"MlpPolicy layer {i} bias", np.ravel(b),
+                                      (weights[-1].shape[0],)))
+            width = weights[-1].shape[0]
+        low, high = vectors["action_low"], vectors["action_high"]
+        if width != low.size or high.size != width or np.any(low > high):
             raise ValidationError(f"MlpPolicy: the last layer gives {width} actions; the action "
-                                  f"bounds have {self.action_low.size} and "
-                                  f"{self.action_high.size} (low <= high)")
-        object.__setattr__(self, "weights", tuple(np.asarray(w, np.float64)
-                                                  for w in self.weights))
-        object.__setattr__(self, "biases", tuple(np.asarray(b, np.float64).ravel()
-                                                 for b in self.biases))
+                                  f"bounds have {low.size} and {high.size} (low <= high)")
+        for name, v in vectors.items():
+            object.__setattr__(self, name, v)
+        object.__setattr__(self, "weights", tuple(weights))
+        object.__setattr__(self, "biases", tuple(biases))
 
     @property
     def input_size(self) -> int:
@@ -209,7 +204,6 @@ class MlpPolicy:
         missing = [n for n in layer_names[:2 * layers] if n not in arrays]
         if missing:
             raise ValidationError(f"{path}: not a testbed policy file (no array {missing[0]!r})")
-        layer_arrays = arrays
         metadata = header.get("metadata", {})
         if input_names is not None:
             got = metadata.get("input") if isinstance(metadata, dict) else None
@@ -217,8 +211,8 @@ class MlpPolicy:
                 raise ValidationError(f"{path}: the policy's input is {got!r}; expected "
                                       f"{list(input_names)} (algorithms.control.learned)")
         try:
-            return cls(weights=tuple(layer_arrays[f"weight_{i}"] for i in range(layers)),
-                       biases=tuple(layer_arrays[f"bias_{i}"] for i in range(layers)),
+            return cls(weights=tuple(arrays[f"weight_{i}"] for i in range(layers)),
+                       biases=tuple(arrays[f"bias_{i}"] for i in range(layers)),
                        activation=str(header.get("activation")),
                        obs_mean=arrays["obs_mean"], obs_var=arrays["obs_var"],
                        obs_clip=float(header.get("obs_clip", 10.0)),

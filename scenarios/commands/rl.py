@@ -30,7 +30,7 @@ import functools
 import json
 import platform
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -49,11 +49,10 @@ from algorithms.control.learned import POLICY_INPUT_NAMES, MlpPolicy
 from algorithms.errors import TestbedError
 from scenarios.config import ConfigError
 from scenarios.outputs import output_folder
+from scenarios.runner import Progress, cpu_model
 
 __all__ = ["RL_INSTALL", "PpoConfig", "RlUnavailable", "TrainResult", "train_ppo",
            "training_env_specs"]
-
-Progress = Callable[[int, int, str], None]
 
 #: How to install what training needs.
 RL_INSTALL = ('pip install -e ".[rl]" (stable-baselines3 and PyTorch; on a machine without a '
@@ -252,14 +251,7 @@ def _machine() -> str:
     """The machine the training ran on: architecture, CPU model, cores, Python."""
     import os
 
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f
-                        if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    return f"{platform.machine()}, {cpu or 'cpu'}, {os.cpu_count()} cores, " \
+    return f"{platform.machine()}, {cpu_model()}, {os.cpu_count()} cores, " \
            f"Python {platform.python_version()}"
 
 
