@@ -12,6 +12,9 @@ random actions, episode resets included (the world is rebuilt at each reset). Mo
 - ``image-labels``: 64x48 image observation with the exact label pass for the reward's truth
   (what the environment did before: two render passes per step);
 - ``image``: 64x48 image observation, truth from geometry (one render pass);
+- ``image-fine-ground``: the same with the ground drawn on the 0.1 m render grid of full-size
+  cameras instead of the small-camera level of detail (``PursuitWorldParams.ground_grid_m``;
+  what the image mode rendered before that level of detail);
 - ``image-randomized``: the same with :class:`sim.pursuit_env.Randomization` defaults;
 - ``box``: box-sensor observation, no rendering.
 
@@ -30,10 +33,13 @@ import numpy as np
 from _report import emit, machine, machine_info, summary_row
 
 import sim  # noqa: F401  (registers testbed/Pursuit-v0)
+from sim.pursuit_world import GROUND_GRID_M, PursuitWorldParams
 
 MODES = {
     "image-labels": dict(observation="image", truth="labels"),
     "image": dict(observation="image"),
+    "image-fine-ground": dict(observation="image",
+                              world=PursuitWorldParams(ground_grid_m=GROUND_GRID_M)),
     "image-randomized": dict(observation="image", randomize=True),
     "box": dict(observation="box"),
 }

@@ -95,6 +95,13 @@ _RAY_GROUPS = np.array([1, 1, 0, 0, 0, 0], dtype=np.uint8)
 
 #: Cameras no larger than this (pixels, longer side) get coarser tessellation.
 SMALL_IMAGE_SIDE = 160
+#: Render grid of the ground plane (m): the spacing the scenes are drawn with, and the
+#: level-of-detail spacings for cameras of at most SMALL_IMAGE_SIDE px. MuJoCo draws a plane as a
+#: grid of quads lit at their corners; the grid only shows under the indoor point lights (the
+#: park's sun is directional), and at 0.1 m it was most of a 64x48 frame's render time
+#: (benchmarks/bench_env.py).
+GROUND_GRID_M = 0.1
+GROUND_GRID_SMALL_M = {"park": 4.0, "room": 1.0, "corridor": 1.0}
 
 LABELS = ("ground", "wall", "vegetation", "furniture", "occluder", "drone", "target", "bystander")
 TARGET_GROUP = 2
@@ -155,7 +162,8 @@ class WindParams:
            camera_noise_sigma=NON_NEGATIVE, light_scale=NON_NEGATIVE, camera_gain=POSITIVE,
            companions=NON_NEGATIVE_INT, companion_offset_m=POSITIVE,
            camera_shake_rad=NON_NEGATIVE, camera_shake_tau_s=POSITIVE,
-           motion_blur_px=NON_NEGATIVE, jpeg_quality=Interval(0, 100, integer=True))
+           motion_blur_px=NON_NEGATIVE, jpeg_quality=Interval(0, 100, integer=True),
+           ground_grid_m=Interval(0.01, 100.0))
 class PursuitWorldParams:
     """Everything that defines one pursuit world.
 
@@ -218,6 +226,12 @@ class PursuitWorldParams:
     jpeg_quality : int
         Each frame JPEG-encoded and decoded at this quality (0: not compressed), for the block
         artefacts of a compressed video link.
+    ground_grid_m : float or None
+        Spacing of the ground plane's render grid (MuJoCo lights a plane at the corners of this
+        grid; physics does not see it). None: ``GROUND_GRID_M`` (0.1 m), or for cameras of at
+        most ``SMALL_IMAGE_SIDE`` px the level-of-detail spacing of ``GROUND_GRID_SMALL_M``
+        (park 4 m: the same image, the sun being directional; indoors 1 m: the pools of lamp
+        light on the floor coarser, about 1 grey level per pixel on average at 64x48).
     """
 
     scene: SceneKind = SceneKind.PARK
@@ -249,6 +263,7 @@ class PursuitWorldParams:
     camera_shake_tau_s: float = 0.2
     motion_blur_px: float = 0.0
     jpeg_quality: int = 0
+    ground_grid_m: float | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -585,6 +600,11 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
         b.world.add_light(name="sun", pos=[0, 0, 30], dir=[-0.35, 0.3, -1.0],
                           type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
                           diffuse=[0.75, 0.72, 0.65], castshadow=params.shadows)
+    grid = params.ground_grid_m
+    if grid is None:
+        small = max(params.camera.width, params.camera.height) <= SMALL_IMAGE_SIDE
+        grid = GROUND_GRID_SMALL_M[params.scene] if small else GROUND_GRID_M
+    b.spec.geom("ground").size[2] = grid
     _occluders(b, params, path, scene_rng)
     add_ardrone(b, params.drone, pos=[float(start[0]), float(start[1]),
                                       params.start_altitude_m], yaw_rad=heading)

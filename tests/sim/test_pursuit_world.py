@@ -5,7 +5,13 @@ import pytest
 from sim.ardrone import ArDroneCommand
 from sim.flight import fly
 from sim.pursuers import FollowerParams, ScriptedFollower
-from sim.pursuit_world import PathParams, PursuitWorldParams, build_pursuit_world
+from sim.pursuit_world import (
+    GROUND_GRID_M,
+    GROUND_GRID_SMALL_M,
+    PathParams,
+    PursuitWorldParams,
+    build_pursuit_world,
+)
 from sim.sensors import ARDRONE2_CAMERA, SIM_CAMERA
 
 
@@ -135,6 +141,35 @@ def test_light_scale_and_camera_gain_change_the_image():
     base = mean_level()
     assert mean_level(light_scale=0.4) < base - 10
     assert mean_level(camera_gain=1.4) > base + 10
+
+
+@pytest.mark.parametrize("scene", ["park", "room"])
+def test_ground_render_grid_level_of_detail(scene):
+    """Small cameras draw the ground on a coarse grid: the same park, a coarser indoor floor."""
+    small = SIM_CAMERA.scaled(64, 48)
+
+    def first(**kw):
+        params = PursuitWorldParams(scene=scene, camera_noise_sigma=0.0, **kw)
+        w = build_pursuit_world(params, np.random.SeedSequence(3))
+        try:
+            while not w.step(ArDroneCommand())[1]:
+                pass
+            return float(w.scene.model.geom("ground").size[2]), w.frame(with_labels=True)
+        finally:
+            w.close()
+
+    grid_full, _ = first()
+    assert grid_full == GROUND_GRID_M
+    grid_lod, lod = first(camera=small)
+    assert grid_lod == GROUND_GRID_SMALL_M[scene]
+    grid_fine, fine = first(camera=small, ground_grid_m=GROUND_GRID_M)
+    assert grid_fine == GROUND_GRID_M
+    diff = np.abs(lod.rgb.astype(float) - fine.rgb.astype(float))
+    if scene == "park":  # a directional sun lights a plane evenly: the grid does not show
+        assert diff.mean() < 0.05
+    else:  # the pools of lamp light on the floor are drawn coarser, nothing else moves
+        assert 0 < diff.mean() < 3
+    assert lod.truth.box == fine.truth.box  # the label pass is unchanged
 
 
 def _first_frame(params, seed=4, with_labels=True):
