@@ -10,8 +10,8 @@ the calibrated parameters once untimed (warm-up) and then ``--repeats`` times; t
 kept (``_report.median_time``; building the detector is not timed). Reported per set and
 detector: frames per second per video, their median and the worst video.
 ``quickblaze-2threads`` runs the flame and smoke streams of each frame on two threads (the
-parallel streams of Figure 2.1), to measure whether that pays here. Issue 5's goal: >= 400 fps
-for QuickBlaze, single process.
+parallel streams of Figure 2.1), to measure whether that pays here. Goals: >= 400 fps for
+QuickBlaze, single process (issue 5); >= 800 fps median (the fire-on-real-video issue).
 """
 
 from __future__ import annotations
@@ -19,13 +19,15 @@ from __future__ import annotations
 import argparse
 import statistics
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 from _report import emit, machine, machine_info, median_time, summary_row
 
-from algorithms.fire.quickblaze import FlameStream, QuickBlaze, SmokeStream, _intensity
+from algorithms.fire.blocks import frame_difference
+from algorithms.fire.quickblaze import FlameStream, FrameFeatures, QuickBlaze, SmokeStream
 from scenarios.runner import RunContext
 from scenarios.runners.fire_benchmark import generate_set, load_quickblaze_params
 
@@ -45,10 +47,15 @@ def _fps_threads(frames: list[np.ndarray], params, pool: ThreadPoolExecutor,
                  repeats: int) -> float:
     def run(streams: tuple[FlameStream, SmokeStream]) -> None:
         flame, smoke = streams
+        last: list[np.ndarray] = []  # the last two intensity frames, as QuickBlaze keeps them
         for k, f in enumerate(frames):
-            i = _intensity(f)
-            a = pool.submit(flame.step, f, k, i)
-            smoke.step(f, k, i)
+            feats = FrameFeatures.of(f)
+            i = feats.intensity
+            if len(last) == 2:
+                feats = replace(feats, frame_diff=frame_difference(i, last[-1], last[-2]))
+            last = [*last, i][-2:]
+            a = pool.submit(flame.step, f, k, feats)
+            smoke.step(f, k, feats)
             a.result()
 
     t = median_time(run, repeats, setup=lambda: (FlameStream(params), SmokeStream(params)))

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from algorithms.checks import BYTE, NON_NEGATIVE, POSITIVE_INT, UNIT, Interval, check_rgb, validated
-from algorithms.cvtypes import u8
+from algorithms.cvtypes import f32, i32, u8
 from algorithms.types import BoundingBox
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "flame_color_mask",
     "flame_color_pixels",
     "flame_morphology",
+    "frame_difference",
     "gray_world",
     "hsi_saturation",
     "motion_map",
@@ -43,6 +44,7 @@ __all__ = [
     "smoke_color_pixels",
     "smoke_morphology",
     "update_flame_background",
+    "update_flame_background_inplace",
 ]
 
 
@@ -215,16 +217,26 @@ def gray_world(rgb: NDArray[np.uint8], min_mean: float = 1.0) -> NDArray[np.uint
     return u8(cv2.transform(rgb, np.diag(scale).astype(np.float32)))  # saturates at 255
 
 
+def frame_difference(i0: NDArray, i1: NDArray, i2: NDArray) -> NDArray[np.float32]:
+    """``min(|I_t - I_{t-1}|, |I_t - I_{t-2}|)``, the frame-difference half of Eq. 2.1."""
+    i0, i1, i2 = (np.asarray(a, np.float32) for a in (i0, i1, i2))
+    return f32(cv2.min(cv2.absdiff(i0, i1), cv2.absdiff(i0, i2)))
+
+
 def motion_map(i0: NDArray, i1: NDArray, i2: NDArray, background: NDArray,
-               threshold: NDArray | float) -> NDArray[np.bool_]:
+               threshold: NDArray | float, *, frame_diff: NDArray[np.float32] | None = None
+               ) -> NDArray[np.bool_]:
     """Motion map F of Eq. 2.1.
 
     Moving where ``|I_t - I_{t-1}|``, ``|I_t - I_{t-2}|`` and ``|I_t - B|`` all exceed ``T``
     (intensity images, float), i.e. where the smallest of the three exceeds it.
+    ``frame_diff``: :func:`frame_difference` of the same three frames, when the caller has it
+    (QuickBlaze's two streams share it; their backgrounds differ).
     """
-    i0, i1, i2, background = (np.asarray(a, np.float32) for a in (i0, i1, i2, background))
-    d = cv2.min(cv2.min(cv2.absdiff(i0, i1), cv2.absdiff(i0, i2)), cv2.absdiff(i0, background))
-    return d > threshold
+    i0, background = (np.asarray(a, np.float32) for a in (i0, background))
+    if frame_diff is None:
+        frame_diff = frame_difference(i0, i1, i2)
+    return cv2.min(frame_diff, cv2.absdiff(i0, background)) > threshold
 
 
 def update_flame_background(background: NDArray[np.float32], threshold: NDArray[np.float32],
@@ -238,14 +250,25 @@ def update_flame_background(background: NDArray[np.float32], threshold: NDArray[
     ``T <- alpha T + (1 - alpha) |I - B|`` where the pixel is not moving, unchanged elsewhere.
     Returns new arrays (the inputs are not modified).
     """
-    i = np.asarray(intensity, np.float32)
     b = np.array(background, np.float32)
     t = np.array(threshold, np.float32)
+    update_flame_background_inplace(b, t, intensity, moving, alpha)
+    return b, t
+
+
+def update_flame_background_inplace(background: NDArray[np.float32],
+                                    threshold: NDArray[np.float32], intensity: NDArray,
+                                    moving: NDArray[np.bool_], alpha: float) -> None:
+    """:func:`update_flame_background` into ``background`` and ``threshold`` themselves.
+
+    They must be contiguous float32 arrays the caller owns (the flame stream's: two copies a
+    frame saved).
+    """
+    i = np.asarray(intensity, np.float32)
     still = (~np.asarray(moving, bool)).view(np.uint8)
     # accumulateWeighted: dst <- (1 - a) dst + a src where mask, with a = 1 - alpha
-    cv2.accumulateWeighted(i, b, 1.0 - alpha, still)
-    cv2.accumulateWeighted(cv2.absdiff(i, b), t, 1.0 - alpha, still)
-    return b, t
+    cv2.accumulateWeighted(i, background, 1.0 - alpha, still)
+    cv2.accumulateWeighted(cv2.absdiff(i, background), threshold, 1.0 - alpha, still)
 
 
 def hsi_saturation(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
@@ -308,24 +331,48 @@ def _remove_small_perimeter(mask: NDArray[np.uint8], min_perimeter: float) -> ND
     return out.astype(bool) & mask.astype(bool)
 
 
+def _around_mask(m8: NDArray[np.uint8], margin: int) -> tuple[slice, slice]:
+    """Rows and columns of the mask's bounding rectangle grown by ``margin`` (in the image)."""
+    x, y, w, h = cv2.boundingRect(m8)
+    hh, ww = m8.shape
+    return (slice(max(0, y - margin), min(hh, y + h + margin)),
+            slice(max(0, x - margin), min(ww, x + w + margin)))
+
+
 def flame_morphology(mask: NDArray[np.bool_], p: FlameMorphologyParams) -> NDArray[np.bool_]:
-    """2.2.4 for flame: closing (5x5 vertical element), opening (3x3), small-perimeter removal."""
-    m = mask.astype(np.uint8)
+    """2.2.4 for flame: closing (5x5 vertical element), opening (3x3), small-perimeter removal.
+
+    Run on the candidates' bounding rectangle grown by twice the elements' sizes: a closing and
+    an opening reach no further (and the contour pass needs a clear one-pixel border), so the
+    result equals the whole frame's.
+    """
+    m = np.ascontiguousarray(mask).astype(np.uint8)
     if cv2.countNonZero(m) == 0:
         return np.zeros(mask.shape, bool)
-    m = u8(cv2.morphologyEx(m, cv2.MORPH_CLOSE, _vertical_element(p.close_size)))
-    m = u8(cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((p.open_size, p.open_size), np.uint8)))
-    return _remove_small_perimeter(m, p.min_perimeter_px)
+    rows, cols = _around_mask(m, 2 * (p.close_size + p.open_size))
+    sub = u8(cv2.morphologyEx(m[rows, cols], cv2.MORPH_CLOSE, _vertical_element(p.close_size)))
+    sub = u8(cv2.morphologyEx(sub, cv2.MORPH_OPEN, np.ones((p.open_size, p.open_size),
+                                                           np.uint8)))
+    out = np.zeros(mask.shape, bool)
+    out[rows, cols] = _remove_small_perimeter(sub, p.min_perimeter_px)
+    return out
 
 
 def smoke_morphology(mask: NDArray[np.bool_], p: SmokeMorphologyParams) -> NDArray[np.bool_]:
-    """2.2.4 for smoke: 3x3 dilation then erosion, small-perimeter removal."""
-    m = mask.astype(np.uint8)
+    """2.2.4 for smoke: 3x3 dilation then erosion, small-perimeter removal.
+
+    On the candidates' bounding rectangle grown by twice the element's size, as
+    :func:`flame_morphology` (the same result as the whole frame's).
+    """
+    m = np.ascontiguousarray(mask).astype(np.uint8)
     if cv2.countNonZero(m) == 0:
         return np.zeros(mask.shape, bool)
+    rows, cols = _around_mask(m, 2 * p.size + 2)
     k = np.ones((p.size, p.size), np.uint8)
-    m = u8(cv2.erode(cv2.dilate(m, k), k))
-    return _remove_small_perimeter(m, p.min_perimeter_px)
+    sub = u8(cv2.erode(cv2.dilate(m[rows, cols], k), k))
+    out = np.zeros(mask.shape, bool)
+    out[rows, cols] = _remove_small_perimeter(sub, p.min_perimeter_px)
+    return out
 
 
 # --------------------------------------------------------------------------------------------
@@ -343,33 +390,48 @@ class TrackedRegion:
     born : int
         Frame index of its birth.
     birth_box : BoundingBox
-    mask : (H, W) bool ndarray
-        Its pixels in the latest frame.
+    local_mask : (h, w) bool ndarray
+        Its pixels in the latest frame, inside ``rect``.
     age : int
         Frames it has been associated since birth.
     history : dict
         Per-analysis state (growth counts, flow rates, irregularity).
     rect : (int, int, int, int)
         ``(x, y, w, h)`` of the current pixels.
+    frame_shape : (int, int)
+        ``(H, W)`` of the frames.
     """
 
     id: int
     born: int
     birth_box: BoundingBox
-    mask: NDArray[np.bool_]
+    local_mask: NDArray[np.bool_]
     age: int = 0
     history: dict = field(default_factory=dict)
     rect: tuple[int, int, int, int] = (0, 0, 0, 0)
+    frame_shape: tuple[int, int] = (0, 0)
 
     @property
     def box(self) -> BoundingBox:
         """Bounding box of the current pixels."""
         return BoundingBox(*(float(v) for v in self.rect))
 
+    @property
+    def mask(self) -> NDArray[np.bool_]:
+        """Its pixels in the latest frame, a whole-frame (H, W) mask (made when asked for)."""
+        out = np.zeros(self.frame_shape, bool)
+        x, y, w, h = self.rect
+        out[y:y + h, x:x + w] = self.local_mask
+        return out
+
     def crop(self, margin: int = 1) -> NDArray[np.bool_]:
         """The mask inside the current rectangle grown by ``margin`` (within the image)."""
         x, y, w, h = self.rect
-        return self.mask[max(0, y - margin):y + h + margin, max(0, x - margin):x + w + margin]
+        hh, ww = self.frame_shape
+        x0, y0 = max(0, x - margin), max(0, y - margin)
+        out = np.zeros((min(hh, y + h + margin) - y0, min(ww, x + w + margin) - x0), bool)
+        out[y - y0:y - y0 + h, x - x0:x - x0 + w] = self.local_mask
+        return out
 
 
 class RegionTracker:
@@ -382,55 +444,70 @@ class RegionTracker:
     def __init__(self) -> None:
         self.regions: list[TrackedRegion] = []
         self._next = 0
+        # the previous frame's region ids (-1: none) inside its mask's bounding rectangle
         self._prev_ids: NDArray[np.int32] | None = None
+        self._prev_rect = (0, 0, 0, 0)
+
+    def _previous_ids(self, rx: int, ry: int, rw: int, rh: int) -> NDArray[np.int32] | None:
+        """The previous frame's region ids inside this rectangle (None: no overlap at all)."""
+        if self._prev_ids is None:
+            return None
+        px, py, pw, ph = self._prev_rect
+        x0, y0 = max(rx, px), max(ry, py)
+        x1, y1 = min(rx + rw, px + pw), min(ry + rh, py + ph)
+        if x0 >= x1 or y0 >= y1:
+            return None
+        prev = np.full((rh, rw), -1, np.int32)
+        prev[y0 - ry:y1 - ry, x0 - rx:x1 - rx] = self._prev_ids[y0 - py:y1 - py, x0 - px:x1 - px]
+        return prev
 
     def update(self, mask: NDArray[np.bool_], frame: int) -> list[TrackedRegion]:
         """Associate this frame's components; returns the live regions."""
         m8 = mask.view(np.uint8) if mask.dtype == np.bool_ else mask.astype(np.uint8)
-        if cv2.countNonZero(m8) == 0:  # nothing this frame: every region ends
-            self.regions, self._prev_ids = [], None
-            return []
         # label inside the mask's bounding rectangle only (candidates are local; OpenCV's
         # statistics pass costs time in proportion to the image it is given). The rectangle
         # starts on even coordinates: OpenCV labels 2x2 blocks, and this alignment keeps the
         # label order, hence region ids and ties, those of labelling the whole frame.
         rx, ry, rw, rh = cv2.boundingRect(m8)
+        if rw == 0:  # nothing this frame: every region ends
+            self.regions, self._prev_ids = [], None
+            return []
         rw, rh, rx, ry = rw + rx % 2, rh + ry % 2, rx - rx % 2, ry - ry % 2
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(m8[ry:ry + rh, rx:rx + rw],
-                                                               connectivity=8)
+        n, cc_labels, stats, _ = cv2.connectedComponentsWithStats(m8[ry:ry + rh, rx:rx + rw],
+                                                                  connectivity=8)
+        labels = i32(cc_labels)
         # overlaps of this frame's components with the previous regions, in one pass
-        prev = None if self._prev_ids is None else self._prev_ids[ry:ry + rh, rx:rx + rw]
+        prev = self._previous_ids(rx, ry, rw, rh)
         owner_of: dict[int, int] = {}
         if prev is not None and n > 1:
             both = (labels > 0) & (prev >= 0)
-            if both.any():
-                pairs = np.unique(labels[both].astype(np.int64) * (1 << 20) + prev[both])
-                for code in pairs.tolist():
-                    k, rid = code >> 20, code & ((1 << 20) - 1)
-                    owner_of.setdefault(k, rid)  # first (lowest id) previous region wins
+            if both.any():  # the lowest previous id each component overlaps wins
+                none = np.iinfo(np.int32).max
+                lowest = np.full(n, none, np.int32)
+                np.minimum.at(lowest, labels[both], prev[both])
+                owner_of = {k: rid for k, rid in enumerate(lowest.tolist()) if rid != none}
         by_id = {r.id: r for r in self.regions}
         live: list[TrackedRegion] = []
         used: set[int] = set()
-        ids = np.full(mask.shape, -1, np.int32)
-        for k in range(1, n):
-            x, y, w, h, _ = (int(v) for v in stats[k])
-            comp = np.zeros(mask.shape, bool)
-            comp[ry + y:ry + y + h, rx + x:rx + x + w] = labels[y:y + h, x:x + w] == k
-            x, y = x + rx, y + ry
+        ids = np.full((rh, rw), -1, np.int32)
+        shape = (int(mask.shape[0]), int(mask.shape[1]))
+        for k, (x, y, w, h, _) in enumerate(stats.tolist()[1:], start=1):
+            comp = labels[y:y + h, x:x + w] == k
             rid = owner_of.get(k)
             if rid is not None and rid in by_id and rid not in used:
                 owner = by_id[rid]
-                owner.mask = comp
+                owner.local_mask = comp
                 owner.age += 1
             else:
-                owner = TrackedRegion(self._next, frame, BoundingBox(x, y, w, h), comp)
+                owner = TrackedRegion(self._next, frame, BoundingBox(x + rx, y + ry, w, h), comp,
+                                      frame_shape=shape)
                 self._next += 1
-            owner.rect = (x, y, w, h)
+            owner.rect = (x + rx, y + ry, w, h)
             used.add(owner.id)
             live.append(owner)
-            ids[y:y + h, x:x + w][comp[y:y + h, x:x + w]] = owner.id
+            ids[y:y + h, x:x + w][comp] = owner.id
         self.regions = live
-        self._prev_ids = ids
+        self._prev_ids, self._prev_rect = ids, (rx, ry, rw, rh)
         return live
 
 

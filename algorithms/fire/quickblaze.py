@@ -19,9 +19,10 @@ frame's pixel coordinates.
 from __future__ import annotations
 
 import enum
+import statistics
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -42,14 +43,14 @@ from algorithms.fire.blocks import (
     SmokeTurbulenceParams,
     flame_color_pixels,
     flame_morphology,
+    frame_difference,
     gray_world,
     growth_counts,
     irregularity,
     mean_flow,
     motion_map,
-    smoke_color_mask,
     smoke_morphology,
-    update_flame_background,
+    update_flame_background_inplace,
 )
 from algorithms.fire.suppression import (
     GlobalChangeGuard,
@@ -60,8 +61,8 @@ from algorithms.fire.suppression import (
 from algorithms.types import BoundingBox
 
 __all__ = ["FireDetector", "FireFrameResult", "FireKind", "FireRegion", "FlameStream",
-           "QuickBlaze", "QuickBlazeParams", "SmokeStream", "anton_detector", "flame_candidates",
-           "mongkol_detector", "smoke_candidates"]
+           "FrameFeatures", "QuickBlaze", "QuickBlazeParams", "SmokeStream", "anton_detector",
+           "flame_candidates", "mongkol_detector", "smoke_candidates"]
 
 
 class FireKind(enum.StrEnum):
@@ -157,43 +158,100 @@ _THIRD = np.full((1, 3), 1.0 / 3.0, np.float32)
 
 
 def _intensity(rgb: NDArray[np.uint8]) -> NDArray[np.float32]:
-    """HSI intensity ``(R + G + B) / 3``, rounded to an 8-bit image, as float32."""
-    return cv2.transform(rgb, _THIRD).astype(np.float32)
+    """HSI intensity ``(R + G + B) / 3``, rounded to an 8-bit image, as float32.
+
+    The float transform and ``rint`` equal OpenCV's 8-bit transform rounded back to float (a
+    sum of three levels over 3 is never a half), at less than half its time.
+    """
+    out = cv2.transform(rgb.astype(np.float32), _THIRD)
+    return np.rint(out, out=out)
 
 
-def flame_candidates(rgb: NDArray[np.uint8], moving: NDArray[np.bool_], p: FlameColorParams
-                     ) -> NDArray[np.bool_]:
+Planes = tuple[NDArray[np.uint8], NDArray[np.uint8], NDArray[np.uint8]]
+
+
+@dataclass(frozen=True, eq=False)
+class FrameFeatures:
+    """What both streams compute from one analysis-size frame, made once by :class:`QuickBlaze`.
+
+    Attributes
+    ----------
+    planes : (R, G, B) uint8 planes (``cv2.split``)
+    intensity : (h, w) float32
+        :func:`_intensity` of the frame.
+    frame_diff : (h, w) float32 or None
+        :func:`algorithms.fire.blocks.frame_difference` against the last two frames (None
+        before there are two): the part of Eq. 2.1 the streams share.
+    """
+
+    planes: Planes
+    intensity: NDArray[np.float32]
+    frame_diff: NDArray[np.float32] | None = None
+
+    @classmethod
+    def of(cls, rgb: NDArray[np.uint8], frame_diff: NDArray[np.float32] | None = None
+           ) -> FrameFeatures:
+        """The features of one frame."""
+        return cls(tuple(cv2.split(rgb)), _intensity(rgb), frame_diff)  # type: ignore[arg-type]
+
+
+def flame_candidates(rgb: NDArray[np.uint8], moving: NDArray[np.bool_], p: FlameColorParams,
+                     planes: Planes | None = None) -> NDArray[np.bool_]:
     """``moving & flame_color_mask(rgb)``, computed fast.
 
     The cheap hue and red rules (``R >= G > B``, ``R > R_T``) run on the whole frame with
-    OpenCV; all the rules then run only on the moving pixels that pass them.
+    OpenCV; all the rules then run only on the moving pixels that pass them. ``planes``: the
+    frame's ``cv2.split``, when the caller has it.
     """
-    r, g, b = cv2.split(rgb)
+    r, g, b = cv2.split(rgb) if planes is None else planes
     pre = cv2.bitwise_and(cv2.compare(r, g, cv2.CMP_GE), cv2.compare(g, b, cv2.CMP_GT))
     # OpenCV's stub lacks compare's scalar overload for src2
     pre = cv2.bitwise_and(pre, cv2.compare(r, p.red_threshold,  # type: ignore[call-overload]
                                            cv2.CMP_GT))
     pre = cv2.bitwise_and(pre, np.ascontiguousarray(moving).view(np.uint8))
     out = np.zeros(moving.shape, bool)
-    idx = np.flatnonzero(pre)
+    idx = np.flatnonzero(pre.view(bool))  # pre is 0 or 1 (moving's bytes); bool's is the fast path
     if idx.size:
         out.reshape(-1)[idx] = flame_color_pixels(rgb.reshape(-1, 3)[idx], p)
     return out
 
 
 def smoke_candidates(rgb: NDArray[np.uint8], prev_rgb: NDArray[np.uint8] | None,
-                     moving: NDArray[np.bool_], p: SmokeColorParams, max_color_change: int
+                     moving: NDArray[np.bool_], p: SmokeColorParams, max_color_change: int,
+                     planes: Planes | None = None, prev_planes: Planes | None = None
                      ) -> NDArray[np.bool_]:
     """Moving pixels of smoke colour that changed by less than ``C_max`` in every channel.
 
     The colour rule of 2.2.3 and the absolute colour change test of 2.2.7 against
-    ``prev_rgb`` (skipped on the first frame, when it is None).
+    ``prev_rgb`` (skipped on the first frame, when it is None): ``moving &
+    smoke_color_mask(rgb) & all(|rgb - prev_rgb| < C_max)``, on 8-bit planes with OpenCV,
+    inside the moving pixels' bounding rectangle (the smoke stream's static background and
+    constant threshold keep them local). ``planes``, ``prev_planes``: the two frames'
+    ``cv2.split``, when the caller has them.
     """
-    cand = moving & smoke_color_mask(rgb, p)
+    m8 = np.ascontiguousarray(moving).view(np.uint8)
+    x, y, w, h = cv2.boundingRect(m8)
+    out = np.zeros(moving.shape, bool)
+    if w == 0:
+        return out
+    # 4 pixels more each side: at least 5 x 5 (OpenCV takes a 1 x 1 to 4 x 1 array for a scalar)
+    hh, ww = m8.shape
+    win = (slice(max(0, y - 4), min(hh, y + h + 4)), slice(max(0, x - 4), min(ww, x + w + 4)))
+    r, g, b = cv2.split(rgb[win]) if planes is None else (c[win] for c in planes)
+    spread = cv2.max(cv2.max(cv2.absdiff(r, g), cv2.absdiff(g, b)), cv2.absdiff(r, b))
+    # |R - G|, |G - B|, |R - B| < T: 255 where so; & moving's bytes: 0 or 1
+    cand = cv2.bitwise_and(cv2.compare(spread, p.channel_difference,  # type: ignore[call-overload]
+                                       cv2.CMP_LT), m8[win])
     if prev_rgb is not None:
-        c = max_color_change - 1
-        cand &= cv2.inRange(cv2.absdiff(rgb, prev_rgb), (0, 0, 0), (c, c, c)) > 0
-    return cand
+        if prev_planes is None:
+            dr, dg, db = cv2.split(cv2.absdiff(rgb[win], prev_rgb[win]))
+        else:
+            dr, dg, db = (cv2.absdiff(c, pc[win]) for c, pc in zip((r, g, b), prev_planes))
+        change = cv2.max(cv2.max(dr, dg), db)
+        cand = cv2.bitwise_and(cand, cv2.compare(change, max_color_change,  # type: ignore[call-overload]
+                                                 cv2.CMP_LT))
+    out[win] = cand.view(bool)
+    return out
 
 
 class _Stream:
@@ -211,12 +269,18 @@ class _Stream:
         self.confirmed: set[int] = set()
 
     def _motion(self, i: NDArray[np.float32], background: NDArray[np.float32],
-                threshold: NDArray | float) -> NDArray[np.bool_]:
-        """Eq. 2.1 against the last two frames (nothing moves before there are two)."""
+                threshold: NDArray | float, frame_diff: NDArray[np.float32] | None = None
+                ) -> NDArray[np.bool_]:
+        """Eq. 2.1 against the last two frames (nothing moves before there are two).
+
+        ``frame_diff``: :func:`frame_difference` of ``i`` and the last two frames, when the
+        caller has it.
+        """
         if len(self._hist) < 2:
             moving = np.zeros(i.shape, bool)
         else:
-            moving = motion_map(i, self._hist[-1], self._hist[-2], background, threshold)
+            moving = motion_map(i, self._hist[-1], self._hist[-2], background, threshold,
+                                frame_diff=frame_diff)
         self._hist = (self._hist + [i])[-2:]
         return moving
 
@@ -235,24 +299,26 @@ class FlameStream(_Stream):
         self._gray_prev: NDArray[np.uint8] | None = None
         self.threshold: NDArray[np.float32] | None = None
 
-    def step(self, rgb: NDArray[np.uint8], frame: int, intensity: NDArray | None = None
+    def step(self, rgb: NDArray[np.uint8], frame: int, features: FrameFeatures | None = None
              ) -> tuple[NDArray[np.bool_], list[int], list]:
         """Candidate mask, confirmed region ids and live regions for this frame.
 
-        ``intensity`` is the frame's :func:`_intensity` when the caller has it already.
+        ``features``: the frame's :class:`FrameFeatures`, when the caller has them (their
+        ``frame_diff`` must be against the frames this stream saw last).
         """
         p = self.p
-        i = _intensity(rgb) if intensity is None else intensity
+        feats = FrameFeatures.of(rgb) if features is None else features
+        i, frame_diff = feats.intensity, feats.frame_diff
         gray = i.astype(np.uint8)
         if self.background is None or self.threshold is None:   # both set on the first frame
-            self.background = i.copy()
+            self.background = np.array(i, np.float32)  # owned: updated in place below
             self.threshold = np.full(i.shape, p.motion.flame_initial_threshold, np.float32)
         floor = p.motion.flame_min_threshold
         moving = self._motion(i, self.background, self.threshold if floor <= 0 else
-                              np.maximum(self.threshold, np.float32(floor)))
-        self.background, self.threshold = update_flame_background(
-            self.background, self.threshold, i, moving, p.motion.alpha)
-        cand = flame_morphology(flame_candidates(rgb, moving, p.flame_color),
+                              np.maximum(self.threshold, np.float32(floor)), frame_diff)
+        update_flame_background_inplace(self.background, self.threshold, i, moving,
+                                        p.motion.alpha)
+        cand = flame_morphology(flame_candidates(rgb, moving, p.flame_color, feats.planes),
                                 p.flame_morphology)
         regions = self.tracker.update(cand, frame)
         n = p.growth.frames
@@ -296,6 +362,7 @@ class SmokeStream(_Stream):
     def __init__(self, params: QuickBlazeParams) -> None:
         super().__init__(params)
         self._rgb_prev: NDArray[np.uint8] | None = None
+        self._planes_prev: Planes | None = None
         self._edge_bg: NDArray[np.float32] | None = None  # smoke dynamics' background
 
     def _dynamics_ok(self, r: object, edges: NDArray[np.float32],
@@ -323,28 +390,32 @@ class SmokeStream(_Stream):
             return False
         half = (len(hist) + 1) // 2  # medians of the window's halves: a region that splits
         early, late = hist[:half], hist[-half:]  # for a frame does not look like a spread
-        a0, a1 = (float(np.median([a for a, _, _ in part])) for part in (early, late))
-        top0, top1 = (float(np.median([t for _, t, _ in part])) for part in (early, late))
+        # statistics.median: np.median's values (the middle one, or the mean of the two
+        # middle ones) without its overhead on a handful of numbers
+        a0, a1 = (float(statistics.median([a for a, _, _ in part])) for part in (early, late))
+        top0, top1 = (float(statistics.median([t for _, t, _ in part])) for part in (early, late))
         spread = a0 > 0 and a1 / a0 - 1.0 >= d.min_growth
         rise = top0 - top1 >= d.min_rise_px
         ratios = [e for _, _, e in hist if e is not None]
         soft = not ratios or float(np.mean(ratios)) <= d.max_edge_ratio
         return bool((spread or rise) and soft)
 
-    def step(self, rgb: NDArray[np.uint8], frame: int, intensity: NDArray | None = None
+    def step(self, rgb: NDArray[np.uint8], frame: int, features: FrameFeatures | None = None
              ) -> tuple[NDArray[np.bool_], list[int], list]:
         """Candidate mask, confirmed region ids and live regions for this frame.
 
-        ``intensity`` is the frame's :func:`_intensity` when the caller has it already.
+        ``features``: the frame's :class:`FrameFeatures`, when the caller has them (their
+        ``frame_diff`` must be against the frames this stream saw last).
         """
         p = self.p
-        i = _intensity(rgb) if intensity is None else intensity
+        feats = FrameFeatures.of(rgb) if features is None else features
+        i, frame_diff = feats.intensity, feats.frame_diff
         if self.background is None:
             self.background = i.copy()  # static background: the first frame
-        moving = self._motion(i, self.background, p.motion.smoke_threshold)
+        moving = self._motion(i, self.background, p.motion.smoke_threshold, frame_diff)
         cand = smoke_candidates(rgb, self._rgb_prev, moving, p.smoke_color,
-                                p.turbulence.max_color_change)
-        self._rgb_prev = rgb
+                                p.turbulence.max_color_change, feats.planes, self._planes_prev)
+        self._rgb_prev, self._planes_prev = rgb, feats.planes
         cand = smoke_morphology(cand, p.smoke_morphology)
         regions = self.tracker.update(cand, frame)
         t = p.turbulence
@@ -398,6 +469,7 @@ class QuickBlaze:
         self.smoke = SmokeStream(self.params) if FireKind.SMOKE in kinds else None
         self.frame = 0
         self._size: tuple[int, int] | None = None
+        self._intensities: list[NDArray[np.float32]] = []  # the last two frames'
         sup = self.params.suppression
         self._guard = GlobalChangeGuard(sup.global_change) if sup.global_change.enabled else None
         self._persistence = (PersistenceFilter(sup.persistence, self.params.analysis_size)
@@ -425,14 +497,20 @@ class QuickBlaze:
         sx, sy = w / aw, h / ah
         found: list[tuple[FireKind, BoundingBox, int]] = []  # analysis-size boxes
         fc = sc = None
-        intensity = _intensity(small)
+        features = FrameFeatures.of(small)
+        intensity = features.intensity
         held = self._guard.update(intensity) if self._guard is not None else False
+        # Eq. 2.1's frame differences are the same for both streams: computed once
+        h2 = self._intensities
+        if len(h2) == 2:
+            features = replace(features, frame_diff=frame_difference(intensity, h2[-1], h2[-2]))
+        self._intensities = [*h2, intensity][-2:]
         streams: tuple[tuple[FireKind, FlameStream | SmokeStream | None], ...]
         streams = ((FireKind.FLAME, self.flame), (FireKind.SMOKE, self.smoke))
         for kind, stream in streams:
             if stream is None:
                 continue
-            cand, confirmed, live = stream.step(small, self.frame, intensity)
+            cand, confirmed, live = stream.step(small, self.frame, features)
             if kind is FireKind.FLAME:
                 fc = cand
             else:

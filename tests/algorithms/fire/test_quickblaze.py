@@ -247,6 +247,92 @@ def test_fast_paths_equal_the_reference_rules():
     assert np.allclose(t2, np.where(m, t, 0.02 * t + 0.98 * np.abs(i0 - b_ref)), atol=1e-3)
 
 
+def test_intensity_and_shared_features_equal_the_plain_computations():
+    from algorithms.fire.quickblaze import (
+        FlameStream,
+        FrameFeatures,
+        SmokeStream,
+        _intensity,
+        smoke_candidates,
+    )
+
+    # every sum R + G + B (0..765) in many orders: equal to OpenCV's 8-bit transform
+    rg = np.stack(np.meshgrid(np.arange(256), np.arange(256), indexing="ij"), -1)
+    for b in (0, 1, 2, 127, 128, 253, 254, 255):
+        rgb = np.concatenate([rg, np.full((256, 256, 1), b)], axis=2).astype(np.uint8)
+        third = np.full((1, 3), 1.0 / 3.0, np.float32)
+        assert np.array_equal(_intensity(rgb), cv2.transform(rgb, third).astype(np.float32))
+    # smoke candidates from the frames' planes equal those from the frames, colourful frames
+    # and a fractional colour threshold included
+    rng = np.random.default_rng(1)
+    rgb = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+    rgb[:30] = (rgb[:30, :, :1] + rng.integers(-12, 13, (30, 80, 3))).clip(0, 255)
+    prev = (rgb.astype(int) + rng.integers(-70, 71, rgb.shape)).clip(0, 255).astype(np.uint8)
+    moving = rng.random((60, 80)) < 0.6
+    for sp in (SmokeColorParams(), SmokeColorParams(channel_difference=10.5)):
+        ref = (moving & smoke_color_mask(rgb, sp)
+               & np.all(np.abs(rgb.astype(int) - prev.astype(int)) < 60, axis=2))
+        assert 0 < ref.sum() < moving.sum()
+        assert np.array_equal(smoke_candidates(rgb, prev, moving, sp, 60), ref)
+        assert np.array_equal(smoke_candidates(rgb, prev, moving, sp, 60, cv2.split(rgb),
+                                               cv2.split(prev)), ref)
+        # one moving pixel in a corner: a window of at least 5 x 5 (no 1 x 1 "scalar")
+        corner = np.zeros_like(moving)
+        corner[0, -1] = True
+        assert np.array_equal(smoke_candidates(rgb, prev, corner, sp, 256),
+                              corner & smoke_color_mask(rgb, sp))
+    # a stream fed QuickBlaze's shared features equals the stream computing its own
+    p = calibrated()
+    frames = flame_frames(seed=2, base=smoke_frames(seed=2, source_x=250))
+    for cls in (FlameStream, SmokeStream):
+        alone, fed = cls(p), cls(p)
+        last: list = []
+        for k, f in enumerate(frames):
+            feats = FrameFeatures.of(f)
+            if len(last) == 2:
+                feats = replace(feats, frame_diff=np.minimum(np.abs(feats.intensity - last[-1]),
+                                                             np.abs(feats.intensity - last[-2])))
+            last = [*last, feats.intensity][-2:]
+            a, b = alone.step(f, k), fed.step(f, k, feats)
+            assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+            assert [(r.id, r.rect) for r in a[2]] == [(r.id, r.rect) for r in b[2]]
+
+
+def test_morphology_on_the_candidates_rectangle_equals_the_whole_frame():
+    from algorithms.fire.blocks import (
+        FlameMorphologyParams,
+        SmokeMorphologyParams,
+        _remove_small_perimeter,
+        _vertical_element,
+        flame_morphology,
+        smoke_morphology,
+    )
+
+    def flame_ref(m, p):
+        m = cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_CLOSE, _vertical_element(p.close_size))
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, np.ones((p.open_size,) * 2, np.uint8))
+        return _remove_small_perimeter(m, p.min_perimeter_px)
+
+    def smoke_ref(m, p):
+        k = np.ones((p.size, p.size), np.uint8)
+        return _remove_small_perimeter(cv2.erode(cv2.dilate(m.astype(np.uint8), k), k),
+                                       p.min_perimeter_px)
+
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        m = np.zeros((48, 64), bool)
+        y, x = rng.integers(-6, 48), rng.integers(-6, 64)  # blobs at and across the borders
+        h, w = rng.integers(2, 20, 2)
+        m[max(0, y):y + h, max(0, x):x + w] = rng.random((48, 64))[max(0, y):y + h,
+                                                                    max(0, x):x + w] < 0.7
+        m |= rng.random(m.shape) < 0.002
+        fp = FlameMorphologyParams(close_size=int(rng.integers(2, 8)),
+                                   open_size=int(rng.integers(1, 5)))
+        sp = SmokeMorphologyParams(size=int(rng.integers(1, 6)))
+        assert np.array_equal(flame_morphology(m, fp), flame_ref(m, fp)), trial
+        assert np.array_equal(smoke_morphology(m, sp), smoke_ref(m, sp)), trial
+
+
 def test_region_tracker_labels_inside_the_bounding_rectangle():
     tr = RegionTracker()
     a = np.zeros((50, 60), bool)
@@ -260,6 +346,10 @@ def test_region_tracker_labels_inside_the_bounding_rectangle():
     (r,) = tr.update(b, 1)
     assert r.age == 1 and r.born == 0 and r.mask.sum() == 36
     assert r.box.xyxy == (41.0, 31.0, 47.0, 37.0)
+    assert np.array_equal(r.mask, b)  # the whole-frame mask, made from the kept crop
+    for margin in (0, 1, 5, 40):
+        assert np.array_equal(r.crop(margin), b[max(0, 31 - margin):37 + margin,
+                                                 max(0, 41 - margin):47 + margin])
     assert tr.update(np.zeros_like(a), 2) == []
 
 
