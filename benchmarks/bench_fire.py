@@ -19,14 +19,12 @@ from __future__ import annotations
 import argparse
 import statistics
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 from _report import emit, machine, machine_info, median_time, summary_row
 
-from algorithms.fire.blocks import frame_difference
 from algorithms.fire.quickblaze import FlameStream, FrameFeatures, QuickBlaze, SmokeStream
 from scenarios.runner import RunContext
 from scenarios.runners.fire_benchmark import generate_set, load_quickblaze_params
@@ -49,11 +47,8 @@ def _fps_threads(frames: list[np.ndarray], params, pool: ThreadPoolExecutor,
         flame, smoke = streams
         last: list[np.ndarray] = []  # the last two intensity frames, as QuickBlaze keeps them
         for k, f in enumerate(frames):
-            feats = FrameFeatures.of(f)
-            i = feats.intensity
-            if len(last) == 2:
-                feats = replace(feats, frame_diff=frame_difference(i, last[-1], last[-2]))
-            last = [*last, i][-2:]
+            feats = FrameFeatures.of(f, last)
+            last = [*last, feats.intensity][-2:]
             a = pool.submit(flame.step, f, k, feats)
             smoke.step(f, k, feats)
             a.result()

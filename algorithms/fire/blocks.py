@@ -39,6 +39,7 @@ __all__ = [
     "frame_difference",
     "gray_world",
     "hsi_saturation",
+    "mask_window",
     "motion_map",
     "smoke_color_mask",
     "smoke_color_pixels",
@@ -331,9 +332,14 @@ def _remove_small_perimeter(mask: NDArray[np.uint8], min_perimeter: float) -> ND
     return out.astype(bool) & mask.astype(bool)
 
 
-def _around_mask(m8: NDArray[np.uint8], margin: int) -> tuple[slice, slice]:
-    """Rows and columns of the mask's bounding rectangle grown by ``margin`` (in the image)."""
+def mask_window(m8: NDArray[np.uint8], margin: int) -> tuple[slice, slice] | None:
+    """Rows and columns of a mask's bounding rectangle grown by ``margin`` (within the image).
+
+    None when the mask is empty.
+    """
     x, y, w, h = cv2.boundingRect(m8)
+    if w == 0:
+        return None
     hh, ww = m8.shape
     return (slice(max(0, y - margin), min(hh, y + h + margin)),
             slice(max(0, x - margin), min(ww, x + w + margin)))
@@ -347,13 +353,14 @@ def flame_morphology(mask: NDArray[np.bool_], p: FlameMorphologyParams) -> NDArr
     result equals the whole frame's.
     """
     m = np.ascontiguousarray(mask).astype(np.uint8)
-    if cv2.countNonZero(m) == 0:
-        return np.zeros(mask.shape, bool)
-    rows, cols = _around_mask(m, 2 * (p.close_size + p.open_size))
+    out = np.zeros(mask.shape, bool)
+    win = mask_window(m, 2 * (p.close_size + p.open_size))
+    if win is None:
+        return out
+    rows, cols = win
     sub = u8(cv2.morphologyEx(m[rows, cols], cv2.MORPH_CLOSE, _vertical_element(p.close_size)))
     sub = u8(cv2.morphologyEx(sub, cv2.MORPH_OPEN, np.ones((p.open_size, p.open_size),
                                                            np.uint8)))
-    out = np.zeros(mask.shape, bool)
     out[rows, cols] = _remove_small_perimeter(sub, p.min_perimeter_px)
     return out
 
@@ -365,12 +372,13 @@ def smoke_morphology(mask: NDArray[np.bool_], p: SmokeMorphologyParams) -> NDArr
     :func:`flame_morphology` (the same result as the whole frame's).
     """
     m = np.ascontiguousarray(mask).astype(np.uint8)
-    if cv2.countNonZero(m) == 0:
-        return np.zeros(mask.shape, bool)
-    rows, cols = _around_mask(m, 2 * p.size + 2)
+    out = np.zeros(mask.shape, bool)
+    win = mask_window(m, 2 * p.size + 2)
+    if win is None:
+        return out
+    rows, cols = win
     k = np.ones((p.size, p.size), np.uint8)
     sub = u8(cv2.erode(cv2.dilate(m[rows, cols], k), k))
-    out = np.zeros(mask.shape, bool)
     out[rows, cols] = _remove_small_perimeter(sub, p.min_perimeter_px)
     return out
 

@@ -22,7 +22,7 @@ import enum
 import statistics
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -47,6 +47,7 @@ from algorithms.fire.blocks import (
     gray_world,
     growth_counts,
     irregularity,
+    mask_window,
     mean_flow,
     motion_map,
     smoke_morphology,
@@ -189,10 +190,16 @@ class FrameFeatures:
     frame_diff: NDArray[np.float32] | None = None
 
     @classmethod
-    def of(cls, rgb: NDArray[np.uint8], frame_diff: NDArray[np.float32] | None = None
+    def of(cls, rgb: NDArray[np.uint8], previous: Sequence[NDArray[np.float32]] = ()
            ) -> FrameFeatures:
-        """The features of one frame."""
-        return cls(tuple(cv2.split(rgb)), _intensity(rgb), frame_diff)  # type: ignore[arg-type]
+        """The features of one frame.
+
+        ``previous``: the intensities of the frames before it (oldest first); the last two
+        give ``frame_diff``.
+        """
+        i = _intensity(rgb)
+        diff = frame_difference(i, previous[-1], previous[-2]) if len(previous) >= 2 else None
+        return cls(tuple(cv2.split(rgb)), i, diff)  # type: ignore[arg-type]
 
 
 def flame_candidates(rgb: NDArray[np.uint8], moving: NDArray[np.bool_], p: FlameColorParams,
@@ -230,13 +237,11 @@ def smoke_candidates(rgb: NDArray[np.uint8], prev_rgb: NDArray[np.uint8] | None,
     ``cv2.split``, when the caller has them.
     """
     m8 = np.ascontiguousarray(moving).view(np.uint8)
-    x, y, w, h = cv2.boundingRect(m8)
     out = np.zeros(moving.shape, bool)
-    if w == 0:
-        return out
     # 4 pixels more each side: at least 5 x 5 (OpenCV takes a 1 x 1 to 4 x 1 array for a scalar)
-    hh, ww = m8.shape
-    win = (slice(max(0, y - 4), min(hh, y + h + 4)), slice(max(0, x - 4), min(ww, x + w + 4)))
+    win = mask_window(m8, 4)
+    if win is None:
+        return out
     r, g, b = cv2.split(rgb[win]) if planes is None else (c[win] for c in planes)
     spread = cv2.max(cv2.max(cv2.absdiff(r, g), cv2.absdiff(g, b)), cv2.absdiff(r, b))
     # |R - G|, |G - B|, |R - B| < T: 255 where so; & moving's bytes: 0 or 1
@@ -497,14 +502,11 @@ class QuickBlaze:
         sx, sy = w / aw, h / ah
         found: list[tuple[FireKind, BoundingBox, int]] = []  # analysis-size boxes
         fc = sc = None
-        features = FrameFeatures.of(small)
-        intensity = features.intensity
-        held = self._guard.update(intensity) if self._guard is not None else False
         # Eq. 2.1's frame differences are the same for both streams: computed once
-        h2 = self._intensities
-        if len(h2) == 2:
-            features = replace(features, frame_diff=frame_difference(intensity, h2[-1], h2[-2]))
-        self._intensities = [*h2, intensity][-2:]
+        features = FrameFeatures.of(small, self._intensities)
+        intensity = features.intensity
+        self._intensities = [*self._intensities, intensity][-2:]
+        held = self._guard.update(intensity) if self._guard is not None else False
         streams: tuple[tuple[FireKind, FlameStream | SmokeStream | None], ...]
         streams = ((FireKind.FLAME, self.flame), (FireKind.SMOKE, self.smoke))
         for kind, stream in streams:

@@ -288,10 +288,11 @@ def test_intensity_and_shared_features_equal_the_plain_computations():
         alone, fed = cls(p), cls(p)
         last: list = []
         for k, f in enumerate(frames):
-            feats = FrameFeatures.of(f)
+            feats = FrameFeatures.of(f, last)
             if len(last) == 2:
-                feats = replace(feats, frame_diff=np.minimum(np.abs(feats.intensity - last[-1]),
-                                                             np.abs(feats.intensity - last[-2])))
+                assert np.array_equal(feats.frame_diff,
+                                      np.minimum(np.abs(feats.intensity - last[-1]),
+                                                 np.abs(feats.intensity - last[-2])))
             last = [*last, feats.intensity][-2:]
             a, b = alone.step(f, k), fed.step(f, k, feats)
             assert np.array_equal(a[0], b[0]) and a[1] == b[1]
