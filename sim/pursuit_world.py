@@ -583,7 +583,8 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
     b.spec.visual.map.zfar = 400.0
     q = b.spec.visual.quality
     q.shadowsize, q.numslices, q.numstacks, q.numquads = 2048, 16, 10, 1  # measured: 2x faster
-    if max(params.camera.width, params.camera.height) <= SMALL_IMAGE_SIDE:
+    small = max(params.camera.width, params.camera.height) <= SMALL_IMAGE_SIDE
+    if small:
         # level of detail: at 64x48 a crown spans a few pixels; coarser spheres and cylinders
         # render the park 1.6x faster (benchmarks/bench_env.py)
         q.numslices, q.numstacks = 8, 6
@@ -602,7 +603,6 @@ def build_pursuit_world(params: PursuitWorldParams, seeds: np.random.SeedSequenc
                           diffuse=[0.75, 0.72, 0.65], castshadow=params.shadows)
     grid = params.ground_grid_m
     if grid is None:
-        small = max(params.camera.width, params.camera.height) <= SMALL_IMAGE_SIDE
         grid = GROUND_GRID_SMALL_M[params.scene] if small else GROUND_GRID_M
     b.spec.geom("ground").size[2] = grid
     _occluders(b, params, path, scene_rng)
